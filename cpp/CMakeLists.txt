@@ -1,0 +1,58 @@
+# The C++ core library: one .cpp in src/ per public header in include/hp6glue/.
+# Sources are globbed (CONFIGURE_DEPENDS) so that each stage adds files without editing this list.
+file(GLOB HP6GLUE_CORE_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp")
+file(GLOB HP6GLUE_CORE_HEADERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/include/hp6glue/*.hpp")
+
+add_library(hp6glue_core ${HP6GLUE_CORE_SOURCES} ${HP6GLUE_CORE_HEADERS})
+add_library(hp6glue::core ALIAS hp6glue_core)
+set_target_properties(hp6glue_core PROPERTIES
+  EXPORT_NAME core
+  OUTPUT_NAME hp6glue
+  VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
+  CXX_VISIBILITY_PRESET default)
+target_compile_features(hp6glue_core PUBLIC cxx_std_17)
+target_include_directories(hp6glue_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# Public headers use Eigen only; KDL, urdfdom, FCL and assimp stay behind the library.
+target_link_libraries(hp6glue_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE orocos_kdl::orocos_kdl hp6glue_deps::urdfdom hp6glue_deps::fcl hp6glue_deps::assimp)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(hp6glue_core PRIVATE -Wall -Wextra -Wpedantic)
+endif()
+
+if(HP6GLUE_INSTALL_DEV)
+  include(GNUInstallDirs)
+  include(CMakePackageConfigHelpers)
+  set(HP6GLUE_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/hp6glue")
+  install(TARGETS hp6glue_core EXPORT hp6glueTargets COMPONENT dev
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+    INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY include/hp6glue DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT dev)
+  install(EXPORT hp6glueTargets NAMESPACE hp6glue:: DESTINATION ${HP6GLUE_CMAKE_DIR} COMPONENT dev)
+  get_target_property(_hp6glue_type hp6glue_core TYPE)
+  if(_hp6glue_type STREQUAL "STATIC_LIBRARY")
+    set(HP6GLUE_STATIC ON)
+  else()
+    set(HP6GLUE_STATIC OFF)
+  endif()
+  configure_package_config_file(
+    "${PROJECT_SOURCE_DIR}/third_party/cmake/hp6glueConfig.cmake.in"
+    "${CMAKE_CURRENT_BINARY_DIR}/hp6glueConfig.cmake"
+    INSTALL_DESTINATION ${HP6GLUE_CMAKE_DIR})
+  write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/hp6glueConfigVersion.cmake"
+    VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+  install(FILES "${CMAKE_CURRENT_BINARY_DIR}/hp6glueConfig.cmake"
+                "${CMAKE_CURRENT_BINARY_DIR}/hp6glueConfigVersion.cmake"
+          DESTINATION ${HP6GLUE_CMAKE_DIR} COMPONENT dev)
+  if(HP6GLUE_STATIC)
+    # A static core needs its private dependencies at the consumer's link step.
+    install(FILES "${PROJECT_SOURCE_DIR}/third_party/cmake/Hp6glueDependencies.cmake"
+                  "${PROJECT_SOURCE_DIR}/third_party/cmake/FindKDL.cmake"
+            DESTINATION ${HP6GLUE_CMAKE_DIR} COMPONENT dev)
+  endif()
+endif()

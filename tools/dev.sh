@@ -1,0 +1,133 @@
+#!/usr/bin/env bash
+# hp6glue set-up, main job and tests on a Debian 12 or 13 machine.
+#   tools/dev.sh demo [ARGS]   set up, then run the main job on the bundled example (hp6glue demo)
+#   tools/dev.sh test          set up, then run every test: ctest (C++ + consumer) and pytest (installed package)
+#   tools/dev.sh setup         only the set-up: Debian packages, virtual environment, build and install
+#   tools/dev.sh lint          ruff and clang-format checks
+#   tools/dev.sh bench [NAME]  run the benchmarks in benchmarks/ and print their figures
+# The set-up is idempotent: it installs only missing Debian packages, creates the environment once, and
+# rebuilds and reinstalls the package only when its sources changed.
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+VENV=${HP6GLUE_VENV:-$ROOT/.venv}
+BUILD=${HP6GLUE_BUILD:-$ROOT/build}
+PYTHON=${PYTHON:-python3}
+JOBS=${HP6GLUE_JOBS:-$(nproc 2>/dev/null || echo 2)}
+
+# Debian packages (same names on Debian 12 and 13; their versions differ, the CMake code handles both).
+APT_PACKAGES=(g++ pkg-config libeigen3-dev liborocos-kdl-dev liburdfdom-dev libfcl-dev libassimp-dev
+  libgtest-dev python3-dev python3-venv chromium)
+# Python tools needed to build (no build isolation, so the CMake build directory stays valid).
+BUILD_TOOLS=("scikit-build-core>=0.10" "pybind11>=2.12" "cmake>=3.18" ninja setuptools wheel)
+
+log() { printf '[hp6glue] %s\n' "$*" >&2; }
+
+apt_setup() {
+  local missing=()
+  for p in "${APT_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  local sudo=""
+  [ "$(id -u)" -ne 0 ] && sudo="sudo"
+  log "installing Debian packages: ${missing[*]}"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+}
+
+venv_setup() {
+  if [ ! -x "$VENV/bin/python" ]; then
+    log "creating the virtual environment $VENV"
+    "$PYTHON" -m venv "$VENV"
+  fi
+  local stamp="$VENV/.hp6glue-tools"
+  local want
+  want=$(printf '%s\n' "${BUILD_TOOLS[@]}" | sha1sum | cut -c1-12)
+  if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+    log "installing build tools into the environment"
+    "$VENV/bin/python" -m pip install -q --upgrade pip
+    "$VENV/bin/python" -m pip install -q "${BUILD_TOOLS[@]}"
+    echo "$want" >"$stamp"
+  fi
+}
+
+source_hash() {
+  # Every file that goes into the package or its build.
+  (cd "$ROOT" && {
+    if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
+      git ls-files -co --exclude-standard -- CMakeLists.txt pyproject.toml cpp python third_party
+    else
+      find CMakeLists.txt pyproject.toml cpp python third_party -type f
+    fi
+  } | LC_ALL=C sort | xargs -d '\n' sha1sum | sha1sum | cut -c1-16)
+}
+
+package_setup() {
+  local stamp="$VENV/.hp6glue-installed" want
+  want=$(source_hash)
+  if [ "$(cat "$stamp" 2>/dev/null)" = "$want" ] && "$VENV/bin/python" -c "import hp6glue._core" 2>/dev/null; then
+    return 0
+  fi
+  log "building and installing hp6glue into $VENV"
+  CMAKE_BUILD_PARALLEL_LEVEL=$JOBS "$VENV/bin/python" -m pip install -q --no-build-isolation \
+    -Cbuild-dir="$BUILD/wheel" "$ROOT[test]"
+  echo "$want" >"$stamp"
+}
+
+cpp_build() {
+  local cmake="$VENV/bin/cmake"
+  if [ ! -f "$BUILD/cpp/CMakeCache.txt" ]; then
+    "$cmake" -S "$ROOT" -B "$BUILD/cpp" -G Ninja -DCMAKE_BUILD_TYPE=Release -DHP6GLUE_BUILD_TESTS=ON \
+      -DCMAKE_MAKE_PROGRAM="$VENV/bin/ninja" >/dev/null
+  fi
+  "$cmake" --build "$BUILD/cpp" -j "$JOBS"
+}
+
+setup() {
+  apt_setup
+  venv_setup
+  package_setup
+}
+
+cmd=${1:-}
+[ $# -gt 0 ] && shift
+case "$cmd" in
+  setup)
+    setup
+    cpp_build
+    ;;
+  demo)
+    setup
+    exec "$VENV/bin/hp6glue" demo "$@"
+    ;;
+  test)
+    setup
+    cpp_build
+    log "ctest"
+    (cd "$BUILD/cpp" && "$VENV/bin/ctest" --output-on-failure --no-tests=error -j "$JOBS")
+    log "pytest (against the installed package)"
+    cd "$ROOT"
+    "$VENV/bin/python" -m pytest "$@"
+    ;;
+  lint)
+    venv_setup
+    "$VENV/bin/python" -m pip install -q ruff clang-format
+    "$VENV/bin/ruff" check "$ROOT/python" "$ROOT/tests" "$ROOT/benchmarks"
+    "$VENV/bin/ruff" format --check "$ROOT/python" "$ROOT/tests" "$ROOT/benchmarks"
+    find "$ROOT/cpp" "$ROOT/tests/cpp" "$ROOT/examples" -name '*.[ch]pp' -print0 |
+      xargs -0 "$VENV/bin/clang-format" --dry-run --Werror
+    ;;
+  bench)
+    setup
+    cd "$ROOT"
+    for b in benchmarks/bench_${1:-*}.py; do
+      log "$b"
+      "$VENV/bin/python" "$b"
+    done
+    ;;
+  *)
+    sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'
+    [ -z "$cmd" ] || exit 2
+    ;;
+esac
