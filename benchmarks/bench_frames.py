@@ -35,23 +35,47 @@ def main() -> None:
     rxyz = aer[:, ::-1].copy()
     rv = rot.as_rotvec()
     cases = [
-        ("polhemus -> matrix", lambda: frames.polhemus_to_matrix(aer),
-         lambda: Rotation.from_euler("ZYX", aer, degrees=True).as_matrix()),
-        ("matrix -> polhemus", lambda: frames.matrix_to_polhemus(R),
-         lambda: Rotation.from_matrix(R).as_euler("ZYX", degrees=True)),
-        ("motoman -> matrix", lambda: frames.motoman_to_matrix(rxyz),
-         lambda: Rotation.from_euler("xyz", rxyz, degrees=True).as_matrix()),
-        ("matrix -> motoman", lambda: frames.matrix_to_motoman(R),
-         lambda: Rotation.from_matrix(R).as_euler("xyz", degrees=True)),
-        ("matrix -> quat", lambda: frames.matrix_to_quat(R),
-         lambda: Rotation.from_matrix(R).as_quat(scalar_first=True)),
-        ("quat -> matrix", lambda: frames.quat_to_matrix(q),
-         lambda: Rotation.from_quat(q, scalar_first=True).as_matrix()),
+        (
+            "polhemus -> matrix",
+            lambda: frames.polhemus_to_matrix(aer),
+            lambda: Rotation.from_euler("ZYX", aer, degrees=True).as_matrix(),
+        ),
+        (
+            "matrix -> polhemus",
+            lambda: frames.matrix_to_polhemus(R),
+            lambda: Rotation.from_matrix(R).as_euler("ZYX", degrees=True),
+        ),
+        (
+            "motoman -> matrix",
+            lambda: frames.motoman_to_matrix(rxyz),
+            lambda: Rotation.from_euler("xyz", rxyz, degrees=True).as_matrix(),
+        ),
+        (
+            "matrix -> motoman",
+            lambda: frames.matrix_to_motoman(R),
+            lambda: Rotation.from_matrix(R).as_euler("xyz", degrees=True),
+        ),
+        (
+            "matrix -> quat",
+            lambda: frames.matrix_to_quat(R),
+            lambda: Rotation.from_matrix(R).as_quat(scalar_first=True),
+        ),
+        (
+            "quat -> matrix",
+            lambda: frames.quat_to_matrix(q),
+            lambda: Rotation.from_quat(q, scalar_first=True).as_matrix(),
+        ),
         ("matrix -> rotvec", lambda: frames.matrix_to_rotvec(R), lambda: Rotation.from_matrix(R).as_rotvec()),
-        ("rotvec -> matrix", lambda: frames.rotvec_to_matrix(rv), lambda: Rotation.from_rotvec(rv).as_matrix()),
+        (
+            "rotvec -> matrix",
+            lambda: frames.rotvec_to_matrix(rv),
+            lambda: Rotation.from_rotvec(rv).as_matrix(),
+        ),
     ]
-    print(f"hp6glue.frames vs SciPy {Rotation.__module__.split('.')[0]} on {n:,} rotations "
-          f"(best of 5, 1 thread, pid {os.getpid()})")
+    print(
+        f"hp6glue.frames vs SciPy {Rotation.__module__.split('.')[0]} on {n:,} rotations "
+        f"(best of 5, 1 thread, pid {os.getpid()})"
+    )
     print(f"{'conversion':22s} {'hp6glue ms':>11s} {'SciPy ms':>9s} {'SciPy/ours':>10s}")
     for name, ours, ref in cases:
         a, b = best(ours), best(ref)

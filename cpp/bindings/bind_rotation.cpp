@@ -40,43 +40,64 @@ CArray convert(const CArray& in, std::initializer_list<py::ssize_t> in_tail, std
 void bind_rotation(py::module_& m) {
   using namespace hp6glue;
   m.def(
-      "zyx_to_matrix", [](const CArray& a, const std::string& name) { return convert<zyx_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str()); },
+      "zyx_to_matrix",
+      [](const CArray& a, const std::string& name) {
+        return convert<zyx_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str());
+      },
       py::arg("zyx"), py::arg("name") = "zyx", "(N,3) radians (z, y, x), R = Rz Ry Rx -> (N,3,3)");
   m.def(
       "matrix_to_zyx",
-      [](const CArray& a, const std::string& name) { return convert<matrix_to_zyx_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<matrix_to_zyx_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str());
+      },
       py::arg("R"), py::arg("name") = "R", "(N,3,3) -> (N,3) radians (z, y, x)");
   m.def(
       "xyz_fixed_to_matrix",
-      [](const CArray& a, const std::string& name) { return convert<xyz_fixed_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<xyz_fixed_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str());
+      },
       py::arg("xyz"), py::arg("name") = "xyz", "(N,3) radians (rx, ry, rz), R = Rz Ry Rx -> (N,3,3)");
   m.def(
       "matrix_to_xyz_fixed",
-      [](const CArray& a, const std::string& name) { return convert<matrix_to_xyz_fixed_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<matrix_to_xyz_fixed_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str());
+      },
       py::arg("R"), py::arg("name") = "R", "(N,3,3) -> (N,3) radians (rx, ry, rz)");
   m.def(
       "matrix_to_quat",
-      [](const CArray& a, const std::string& name) { return convert<matrix_to_quat_batch, check_rotation_matrices>(a, {3, 3}, {4}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<matrix_to_quat_batch, check_rotation_matrices>(a, {3, 3}, {4}, name.c_str());
+      },
       py::arg("R"), py::arg("name") = "R", "(N,3,3) -> (N,4) (w, x, y, z), w >= 0");
   m.def(
       "quat_to_matrix",
-      [](const CArray& a, const std::string& name) { return convert<quat_to_matrix_batch, check_quaternions>(a, {4}, {3, 3}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<quat_to_matrix_batch, check_quaternions>(a, {4}, {3, 3}, name.c_str());
+      },
       py::arg("q"), py::arg("name") = "q", "(N,4) (w, x, y, z) -> (N,3,3)");
   m.def(
       "matrix_to_rotvec",
-      [](const CArray& a, const std::string& name) { return convert<matrix_to_rotvec_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<matrix_to_rotvec_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str());
+      },
       py::arg("R"), py::arg("name") = "R", "(N,3,3) -> (N,3) rotation vectors (rad)");
   m.def(
       "rotvec_to_matrix",
-      [](const CArray& a, const std::string& name) { return convert<rotvec_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<rotvec_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str());
+      },
       py::arg("rotvec"), py::arg("name") = "rotvec", "(N,3) rotation vectors (rad) -> (N,3,3)");
   m.def(
       "quat_to_rotvec",
-      [](const CArray& a, const std::string& name) { return convert<quat_to_rotvec_batch, check_quaternions>(a, {4}, {3}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<quat_to_rotvec_batch, check_quaternions>(a, {4}, {3}, name.c_str());
+      },
       py::arg("q"), py::arg("name") = "q", "(N,4) -> (N,3) rotation vectors (rad)");
   m.def(
       "rotvec_to_quat",
-      [](const CArray& a, const std::string& name) { return convert<rotvec_to_quat_batch, check_angles>(a, {3}, {4}, name.c_str()); },
+      [](const CArray& a, const std::string& name) {
+        return convert<rotvec_to_quat_batch, check_angles>(a, {3}, {4}, name.c_str());
+      },
       py::arg("rotvec"), py::arg("name") = "rotvec", "(N,3) rotation vectors (rad) -> (N,4)");
 
   m.def(

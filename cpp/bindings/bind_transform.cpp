@@ -86,7 +86,8 @@ void bind_transform(py::module_& m) {
           },
           py::arg("a"), py::arg("b"), py::arg("T_a_b"))
       .def(
-          "get", [](const FrameGraph& g, const std::string& a, const std::string& b) -> Eigen::Matrix4d {
+          "get",
+          [](const FrameGraph& g, const std::string& a, const std::string& b) -> Eigen::Matrix4d {
             return g.get(a, b).matrix();
           },
           py::arg("a"), py::arg("b"))

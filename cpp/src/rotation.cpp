@@ -128,10 +128,8 @@ Eigen::Vector3d matrix_to_rotvec(const Eigen::Matrix3d& R) { return quat_to_rotv
 Eigen::Matrix3d rotvec_to_matrix(const Eigen::Vector3d& v) { return quat_to_matrix(rotvec_to_quat(v)); }
 
 Eigen::Vector4d quat_multiply(const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
-  return {a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-          a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-          a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-          a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]};
+  return {a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3], a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+          a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1], a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]};
 }
 
 double quat_angle_between(const Eigen::Vector4d& a_in, const Eigen::Vector4d& b_in) {
@@ -161,8 +159,7 @@ Eigen::Vector4d quat_slerp(const Eigen::Vector4d& q0_in, const Eigen::Vector4d& 
 // ---- batched -------------------------------------------------------------------------------------
 
 void zyx_to_matrix_batch(const double* zyx, std::size_t n, double* R) {
-  for (std::size_t i = 0; i < n; ++i)
-    mat_out(R + 9 * i) = zyx_to_matrix(zyx[3 * i], zyx[3 * i + 1], zyx[3 * i + 2]);
+  for (std::size_t i = 0; i < n; ++i) mat_out(R + 9 * i) = zyx_to_matrix(zyx[3 * i], zyx[3 * i + 1], zyx[3 * i + 2]);
 }
 
 void matrix_to_zyx_batch(const double* R, std::size_t n, double* zyx) {
@@ -175,8 +172,7 @@ void matrix_to_zyx_batch(const double* R, std::size_t n, double* zyx) {
 }
 
 void xyz_fixed_to_matrix_batch(const double* xyz, std::size_t n, double* R) {
-  for (std::size_t i = 0; i < n; ++i)
-    mat_out(R + 9 * i) = zyx_to_matrix(xyz[3 * i + 2], xyz[3 * i + 1], xyz[3 * i]);
+  for (std::size_t i = 0; i < n; ++i) mat_out(R + 9 * i) = zyx_to_matrix(xyz[3 * i + 2], xyz[3 * i + 1], xyz[3 * i]);
 }
 
 void matrix_to_xyz_fixed_batch(const double* R, std::size_t n, double* xyz) {
@@ -274,8 +270,8 @@ void check_rotation_matrices(const double* R, std::size_t n, const char* what) {
     const double err = (M.transpose() * M - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
     if (err > kOrthonormalTolerance || M.determinant() <= 0.0) {
       std::ostringstream msg;
-      msg << what << "[" << i << "]: not a rotation matrix (max |R^T R - I| = " << err
-          << ", det = " << M.determinant() << ")";
+      msg << what << "[" << i << "]: not a rotation matrix (max |R^T R - I| = " << err << ", det = " << M.determinant()
+          << ")";
       throw InvalidArgument(msg.str());
     }
   }

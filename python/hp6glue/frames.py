@@ -340,7 +340,9 @@ class FrameGraph:
     >>> T_E_S = g.get("E", "S")
     """
 
-    def __init__(self, edges: dict[tuple[str, str], ArrayLike] | Iterable[tuple[str, str, ArrayLike]] = ()) -> None:
+    def __init__(
+        self, edges: dict[tuple[str, str], ArrayLike] | Iterable[tuple[str, str, ArrayLike]] = ()
+    ) -> None:
         self._g = _core.FrameGraph()
         items = edges.items() if isinstance(edges, dict) else ((a, b, T) for a, b, T in edges)
         for item in items:

@@ -137,8 +137,16 @@ def paper_eq1(psi, theta, phi):
     c, s = np.cos, np.sin
     return np.array(
         [
-            [c(psi) * c(theta), c(psi) * s(theta) * s(phi) - s(psi) * c(phi), c(psi) * s(theta) * c(phi) + s(psi) * s(phi)],
-            [s(psi) * c(theta), -s(psi) * s(theta) * s(phi) + c(psi) * c(phi), -s(psi) * s(theta) * c(phi) - c(psi) * s(phi)],
+            [
+                c(psi) * c(theta),
+                c(psi) * s(theta) * s(phi) - s(psi) * c(phi),
+                c(psi) * s(theta) * c(phi) + s(psi) * s(phi),
+            ],
+            [
+                s(psi) * c(theta),
+                -s(psi) * s(theta) * s(phi) + c(psi) * c(phi),
+                -s(psi) * s(theta) * c(phi) - c(psi) * s(phi),
+            ],
             [-s(theta), c(theta) * s(phi), c(theta) * c(phi)],
         ]
     )
@@ -149,8 +157,16 @@ def paper_eq2(phi, theta, psi):
     c, s = np.cos, np.sin
     return np.array(
         [
-            [c(psi) * c(theta), c(psi) * s(theta) * s(phi) - s(psi) * c(phi), c(psi) * s(theta) * c(phi) + s(psi) * s(phi)],
-            [s(psi) * c(theta), s(psi) * s(theta) * s(phi) + c(psi) * c(phi), s(psi) * s(theta) * c(phi) - c(psi) * s(phi)],
+            [
+                c(psi) * c(theta),
+                c(psi) * s(theta) * s(phi) - s(psi) * c(phi),
+                c(psi) * s(theta) * c(phi) + s(psi) * s(phi),
+            ],
+            [
+                s(psi) * c(theta),
+                s(psi) * s(theta) * s(phi) + c(psi) * c(phi),
+                s(psi) * s(theta) * c(phi) - c(psi) * s(phi),
+            ],
             [-s(theta), c(theta) * s(phi), c(theta) * c(phi)],
         ]
     )
@@ -230,7 +246,9 @@ def test_quaternion_continuity_canonical_slerp_average():
         ref = Slerp([0, 1], Rotation.concatenate([a[i], b[i]]))([t[i]])
         assert np.abs(frames.quat_to_matrix(ours[i]) - ref.as_matrix()[0]).max() < 1e-12
 
-    cloud = Rotation.from_rotvec(rng.normal(scale=0.2, size=(400, 3))) * Rotation.from_euler("z", 40, degrees=True)
+    cloud = Rotation.from_rotvec(rng.normal(scale=0.2, size=(400, 3))) * Rotation.from_euler(
+        "z", 40, degrees=True
+    )
     w = rng.uniform(0.1, 2, 400)
     qs = cloud.as_quat(scalar_first=True) * np.where(rng.uniform(size=400) < 0.5, -1, 1)[:, None]
     avg = frames.quat_average(qs, w)
@@ -250,7 +268,9 @@ def test_transforms_compose_invert_apply():
     T = frames.make_transform(R.as_matrix(), t)
     p = rng.normal(size=(1000, 3))
     np.testing.assert_allclose(frames.apply(T, p), R.apply(p) + t, atol=1e-12)
-    np.testing.assert_allclose(frames.compose(T, frames.invert(T)), np.tile(np.eye(4), (1000, 1, 1)), atol=1e-12)
+    np.testing.assert_allclose(
+        frames.compose(T, frames.invert(T)), np.tile(np.eye(4), (1000, 1, 1)), atol=1e-12
+    )
     np.testing.assert_allclose(frames.compose(T[0], T[1], T[2]), T[0] @ T[1] @ T[2], atol=1e-12)
     np.testing.assert_allclose(frames.apply(T[0], p), (T[0][:3, :3] @ p.T).T + T[0][:3, 3], atol=1e-12)
 
@@ -258,7 +278,8 @@ def test_transforms_compose_invert_apply():
 def test_frame_graph_evaluates_the_papers_chain():
     rng = np.random.default_rng(11)
     T_F_S, T_R_F, T_E_R = (
-        frames.make_transform(Rotation.random(random_state=rng).as_matrix(), rng.normal(size=3)) for _ in range(3)
+        frames.make_transform(Rotation.random(random_state=rng).as_matrix(), rng.normal(size=3))
+        for _ in range(3)
     )
     g = frames.FrameGraph({("F", "S"): T_F_S, ("R", "F"): T_R_F, ("E", "R"): T_E_R})
     np.testing.assert_allclose(g.get("E", "S"), T_E_R @ T_R_F @ T_F_S, atol=1e-12)

@@ -30,15 +30,11 @@ Eigen::Matrix3d zyx_to_matrix(double z, double y, double x);
 /// Returns (z, y, x) with R = Rz(z) Ry(y) Rx(x).
 Eigen::Vector3d matrix_to_zyx(const Eigen::Matrix3d& R);
 
-inline Eigen::Matrix3d polhemus_to_matrix(double az, double el, double roll) {
-  return zyx_to_matrix(az, el, roll);
-}
+inline Eigen::Matrix3d polhemus_to_matrix(double az, double el, double roll) { return zyx_to_matrix(az, el, roll); }
 /// Returns (az, el, roll).
 inline Eigen::Vector3d matrix_to_polhemus(const Eigen::Matrix3d& R) { return matrix_to_zyx(R); }
 
-inline Eigen::Matrix3d motoman_to_matrix(double rx, double ry, double rz) {
-  return zyx_to_matrix(rz, ry, rx);
-}
+inline Eigen::Matrix3d motoman_to_matrix(double rx, double ry, double rz) { return zyx_to_matrix(rz, ry, rx); }
 /// Returns (rx, ry, rz).
 inline Eigen::Vector3d matrix_to_motoman(const Eigen::Matrix3d& R) {
   const Eigen::Vector3d zyx = matrix_to_zyx(R);
