@@ -1,5 +1,5 @@
 # ctest script: install hp6glue into PREFIX, build examples/cpp-consumer against it, run it.
-file(REMOVE_RECURSE "${PREFIX}" "${CONSUMER_BUILD}")
+file(REMOVE_RECURSE "${PREFIX}" "${PREFIX}-moved" "${CONSUMER_BUILD}")
 execute_process(COMMAND ${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${PREFIX}" --component dev
                 RESULT_VARIABLE rc)
 if(rc)
