@@ -68,12 +68,14 @@ def read_password(
     if password_file is not None:
         path = Path(password_file)
         try:
-            # Open first, then check the opened file: no window between the check and the read.
-            fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+            # Open first, then check the opened file: no window between the check and the read. No
+            # following links; O_NONBLOCK so a FIFO cannot hang us before the regular-file check.
+            flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+            fd = os.open(path, flags)
         except OSError as exc:
             raise InputError(f"cannot open the password file: {exc.strerror}", path=path) from None
-        with os.fdopen(fd, "rb") as f:
-            st = os.fstat(f.fileno())
+        try:
+            st = os.fstat(fd)
             if not stat.S_ISREG(st.st_mode):
                 raise InputError("the password file is not a regular file", path=path)
             if hasattr(os, "getuid") and st.st_uid != os.getuid():
@@ -84,6 +86,10 @@ def read_password(
                     f"refusing it: run 'chmod 600 {path}'",
                     path=path,
                 )
+        except BaseException:
+            os.close(fd)
+            raise
+        with os.fdopen(fd, "rb") as f:
             raw = f.read()
         try:
             text = raw.decode("utf-8")
