@@ -328,6 +328,8 @@ def test_failed_upload_is_a_clear_error_and_leaves_no_partial_job(
         assert w in msg, msg
     assert "\n" not in msg
     assert ("gave up" in msg) == (scenario in ("dropped", "stalled"))  # a full disk is not retried
+    if scenario != "permission":  # a partial temporary file was really written, and cleaned up
+        assert "the temporary file GLUE01.TMP was removed" in msg, msg
     # nothing partial under the real name; the previous job intact; the temporary file gone
     if had_old:
         assert (ftp_server.jobdir / "GLUE01.JBI").read_bytes() == old
@@ -562,3 +564,33 @@ def test_cli_refuses_a_world_readable_password_file_and_bad_names(ftp_server, tm
     assert code == 2 and "job name" in err
     code, _out, err = _cli(capsys, "upload", "missing.JBI", "--to", ftp_server.url())
     assert code == 2 and "missing.JBI" in err
+
+
+def test_rename_refused_entirely_restores_the_previous_job(ftp_server, tmp_path):
+    # A server that accepts the temporary file but renames nothing: after deleting the old job to make
+    # room, the rename fails again, so the previous job is put back from the backup.
+    def refuse(self, src, dst):
+        raise OSError(errno.EPERM, os.strerror(errno.EPERM))
+
+    _FaultyFS.rename, saved = refuse, _FaultyFS.rename
+    try:
+        old = make_job(comment="old")
+        (ftp_server.jobdir / "GLUE01.JBI").write_bytes(old)
+        with ftp_server.transport(tmp_path) as t, pytest.raises(TransferError) as ei:
+            t.upload("GLUE01", make_job(comment="new"), overwrite=True)
+        msg = str(ei.value)
+        assert "rename temporary file" in msg and "restored from the backup" in msg, msg
+        assert os.listdir(ftp_server.jobdir) == ["GLUE01.JBI"]
+        assert (ftp_server.jobdir / "GLUE01.JBI").read_bytes() == old
+        with ftp_server.transport(tmp_path) as t, pytest.raises(TransferError) as ei:
+            t.upload("NEW01", make_job("NEW01"))
+        assert "No job was created" in str(ei.value) and "NEW01.TMP was removed" in str(ei.value)
+        assert os.listdir(ftp_server.jobdir) == ["GLUE01.JBI"]
+    finally:
+        _FaultyFS.rename = saved
+
+
+def test_missing_job_folder_is_a_clear_error(ftp_server, tmp_path):
+    t = FtpTransport("127.0.0.1", ftp_server.port, job_dir="NOPE", password=PASSWORD, backup_dir=tmp_path)
+    with pytest.raises(TransferError, match=r"list jobs: open job folder 'NOPE': the server replied '550"):
+        t.list_jobs()
