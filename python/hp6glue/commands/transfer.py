@@ -54,7 +54,8 @@ def _common(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="where replaced jobs are backed up (default ./hp6glue-backups)",
     )
-    p.add_argument("--overwrite", action="store_true", help="replace an existing file (after a backup)")
+    what = "job on the controller (backed up first)" if p.prog.endswith("upload") else "local file"
+    p.add_argument("--overwrite", action="store_true", help=f"replace an existing {what}")
     p.add_argument("--dry-run", action="store_true", help="only report what would be done")
 
 
