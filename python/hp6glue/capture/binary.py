@@ -1,0 +1,320 @@
+"""LIBERTY / PATRIOT / LATUS binary stream: 8-byte ``LY``/``PA``/``LU`` headers and any output list.
+
+Records are found by walking header to header; after garbage or a broken record the walk resynchronises
+on the next valid preamble (as the open drivers do) and the skipped bytes are reported with their offset.
+Runs of same-length records are decoded at once with a numpy structured dtype, so a clean stream costs
+one Python iteration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .model import Issue
+from .raw import RawFile, RawStream, orientation_to_quat
+
+__all__ = ["ITEMS", "PREAMBLES", "COMMON_OUTPUT_LISTS", "record_dtype", "parse_binary", "looks_binary"]
+
+#: LIBERTY output-list item code -> (name, size in bytes, numpy dtype string of the payload item)
+ITEMS: dict[int, tuple[str, int, str]] = {
+    0: ("space", 1, "u1"),
+    1: ("crlf", 2, "2u1"),
+    2: ("position", 12, "3<f4"),
+    3: ("position_ext", 12, "3<f4"),
+    4: ("euler", 12, "3<f4"),
+    5: ("euler_ext", 12, "3<f4"),
+    6: ("dcm", 36, "9<f4"),
+    7: ("quaternion", 16, "4<f4"),
+    8: ("timestamp_ms", 4, "<u4"),
+    9: ("frame", 4, "<u4"),
+    10: ("stylus", 4, "<i4"),
+    11: ("distortion", 4, "<i4"),
+    12: ("external_sync", 4, "<i4"),
+    14: ("digital_io", 4, "<i4"),
+}
+PREAMBLES = {b"LY": "LIBERTY", b"PA": "PATRIOT", b"LU": "LATUS"}
+_PRE_CODES = np.array([int.from_bytes(p, "little") for p in PREAMBLES], dtype=np.uint16)
+#: Output lists tried (in order) when a file does not say which one it used.
+COMMON_OUTPUT_LISTS: tuple[tuple[int, ...], ...] = (
+    (2, 4, 1),
+    (2, 7, 1),
+    (2, 7, 8, 0),
+    (8, 9, 11, 3, 7),
+    (8, 9, 2, 7, 1),
+    (9, 2, 7, 1),
+    (8, 2, 7, 1),
+    (2, 4),
+    (2, 7),
+    (2, 4, 0),
+    (2, 7, 0),
+    (2, 6, 1),
+    (3, 5, 1),
+    (3, 7, 1),
+    (8, 9, 2, 4, 1),
+    (9, 2, 4, 1),
+    (8, 9, 3, 7, 1),
+)
+_MAX_PAYLOAD = 512
+
+
+def record_dtype(output_list: Sequence[int]) -> np.dtype:
+    """The numpy structured dtype of one record (header + items) for an output list."""
+    fields: list[tuple[str, str]] = [
+        ("pre", "<u2"),
+        ("station", "u1"),
+        ("cmd", "u1"),
+        ("err", "u1"),
+        ("res", "u1"),
+        ("length", "<u2"),
+    ]
+    seen: dict[str, int] = {}
+    for code in output_list:
+        if code not in ITEMS:
+            raise ValueError(f"unknown LIBERTY output item code {code}")
+        name, _, dt = ITEMS[code]
+        seen[name] = seen.get(name, 0) + 1
+        fields.append((name if seen[name] == 1 else f"{name}_{seen[name]}", dt))
+    return np.dtype(fields)
+
+
+def payload_size(output_list: Sequence[int]) -> int:
+    return sum(ITEMS[c][1] for c in output_list)
+
+
+def looks_binary(head: bytes) -> bool:
+    """Whether the first bytes contain a LIBERTY-family preamble followed by a plausible header."""
+    for i in range(max(0, min(len(head), 4096) - 7)):
+        if head[i : i + 2] in PREAMBLES and 1 <= head[i + 2] <= 16 and head[i + 6] + 256 * head[i + 7] <= _MAX_PAYLOAD:
+            return True
+    return False
+
+
+def _score(rec: np.ndarray, output_list: Sequence[int]) -> float:
+    """How well the first records fit an output list (1 = every check passes)."""
+    names = rec.dtype.names or ()
+    checks = []
+    if "crlf" in names:
+        checks.append(np.all(rec["crlf"] == np.array([13, 10], dtype=np.uint8), axis=1))
+    if "space" in names:
+        checks.append(rec["space"] == 32)
+    for name in ("quaternion",):
+        if name in names:
+            q = rec[name].astype(np.float64)
+            with np.errstate(all="ignore"):
+                checks.append(np.abs(np.linalg.norm(q, axis=1) - 1.0) < 1e-3)
+    for name in ("euler", "euler_ext"):
+        if name in names:
+            e = rec[name].astype(np.float64)
+            with np.errstate(all="ignore"):
+                checks.append((np.abs(e) <= 180.001).all(axis=1) & (np.abs(e[:, 1]) <= 90.001))
+    if "dcm" in names:
+        R = rec["dcm"].astype(np.float64).reshape(-1, 3, 3)
+        with np.errstate(all="ignore"):
+            checks.append(np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2)) < 1e-3)
+    for name in ("position", "position_ext"):
+        if name in names:
+            p = rec[name].astype(np.float64)
+            with np.errstate(all="ignore"):
+                checks.append(np.isfinite(p).all(axis=1) & (np.abs(p) < 1e4).all(axis=1))
+    if not checks:
+        return 0.0
+    return float(np.mean([c.mean() for c in checks]))
+
+
+def _walk(b: np.ndarray) -> tuple[list[tuple[int, int, int]], list[tuple[int, int]], int | None]:
+    """Find records: runs (start, count, record size), skipped byte ranges (start, length), truncated tail."""
+    n = b.size
+    if n < 8:
+        return [], ([(0, n)] if n else []), None
+    two = b[:-1].astype(np.uint16) | (b[1:].astype(np.uint16) << 8)
+    cand = np.flatnonzero(np.isin(two, _PRE_CODES))
+    cand = cand[cand + 8 <= n]
+    st = b[cand + 2]
+    ln = b[cand + 6].astype(np.int64) | (b[cand + 7].astype(np.int64) << 8)
+    cmd = b[cand + 3]
+    ok = (st >= 1) & (st <= 16) & (ln > 0) & (ln <= _MAX_PAYLOAD) & (((cmd | 32) >= 97) & ((cmd | 32) <= 122))
+    cand, ln = cand[ok], ln[ok]
+    valid = np.zeros(n + 1, dtype=bool)
+    valid[cand] = True
+    length = np.zeros(n + 1, dtype=np.int64)
+    length[cand] = ln
+    pre = np.zeros(n + 1, dtype=np.uint16)
+    pre[cand] = two[cand]
+    runs: list[tuple[int, int, int]] = []
+    skipped: list[tuple[int, int]] = []
+    truncated: int | None = None
+    pos = 0
+    while True:
+        j = int(np.searchsorted(cand, pos))
+        if j >= cand.size:
+            if pos < n:
+                skipped.append((pos, n - pos))
+            break
+        nxt = int(cand[j])
+        if nxt > pos:
+            skipped.append((pos, nxt - pos))
+        pos = nxt
+        size = 8 + int(length[pos])
+        if pos + size > n:
+            truncated = pos
+            if pos + 2 < n:
+                # maybe a later valid record hides inside this "record"
+                rest = cand[cand > pos]
+                fits = rest[rest + 8 + length[rest] <= n]
+                if fits.size:
+                    skipped.append((pos, int(fits[0]) - pos))
+                    truncated = None
+                    pos = int(fits[0])
+                    continue
+            break
+        m = (n - pos) // size
+        idx = pos + np.arange(m, dtype=np.int64) * size
+        good = valid[idx] & (length[idx] == length[pos]) & (pre[idx] == pre[pos])
+        f = int(np.argmin(good)) if not good.all() else m
+        runs.append((pos, f, size))
+        pos = pos + f * size
+        if pos >= n:
+            break
+        if pos + size > n and not valid[pos]:
+            # a partial record at the very end
+            truncated = pos
+            break
+    return runs, skipped, truncated
+
+
+def parse_binary(
+    data: bytes, *, path=None, output_list: Sequence[int] | None = None, device: str | None = None
+) -> RawFile:
+    """Decode a binary LIBERTY-family stream.
+
+    Parameters
+    ----------
+    data : bytes
+        The file content.
+    path : path-like, optional
+        For messages.
+    output_list : sequence of int, optional
+        The item codes of the ``O`` command in force; inferred per record length when omitted.
+    device : str, optional
+        Overrides the device named by the preamble.
+
+    Returns
+    -------
+    RawFile
+        Streams per station; locations are byte offsets.
+    """
+    b = np.frombuffer(data, dtype=np.uint8)
+    runs, skipped, truncated = _walk(b)
+    issues: list[Issue] = []
+    if not runs:
+        raise InputError("no LIBERTY/PATRIOT/LATUS binary record found: not a recording", path=path, line=None)
+    first = runs[0][0]
+    dev = device or PREAMBLES.get(bytes(b[first : first + 2]), "unknown")
+    if skipped:
+        tot = sum(s[1] for s in skipped)
+        issues.append(Issue("garbage_bytes", tot, "skipped",
+                            f"{tot} bytes in {len(skipped)} places were not records (resynchronised on the preamble)",
+                            [s[0] for s in skipped[:20]], "byte"))
+    if truncated is not None:
+        issues.append(Issue("truncated_record", 1, "skipped", "the last record is truncated", [truncated], "byte"))
+
+    # group runs by record size, decode each group with its output list
+    lists: dict[int, tuple[int, ...]] = {}
+    decoded: list[tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = []
+    for start, count, size in runs:
+        if count == 0:
+            continue
+        L = size - 8
+        if L not in lists:
+            if output_list is not None:
+                ol = tuple(int(c) for c in output_list)
+                try:
+                    ps = payload_size(ol)
+                except KeyError as exc:
+                    raise InputError(f"unknown output item code {exc}", path=path, field="output_list") from None
+                if ps != L:
+                    raise InputError(f"records carry {L} payload bytes but output list {list(ol)} has {ps}",
+                                     path=path, line=None, field="output_list")
+                lists[L] = ol
+            else:
+                best, best_score = None, 0.0
+                for ol in COMMON_OUTPUT_LISTS:
+                    if payload_size(ol) != L:
+                        continue
+                    probe = np.frombuffer(data, dtype=record_dtype(ol), count=min(count, 64), offset=start)
+                    sc = _score(probe, ol)
+                    if sc > best_score + 1e-9:
+                        best, best_score = ol, sc
+                if best is None or best_score < 0.9:
+                    raise InputError(f"cannot tell the output list of {L}-byte records (byte {start}); pass "
+                                     "output_list=", path=path, field="output_list")
+                lists[L] = best
+        ol = lists[L]
+        rec = np.frombuffer(data, dtype=record_dtype(ol), count=count, offset=start)
+        offs = start + np.arange(count, dtype=np.int64) * size
+        decoded.append((rec, offs, ol))
+    if not decoded:
+        raise InputError("no complete binary record found: not a recording", path=path)
+
+    # per-record columns
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("station", "err", "pos", "q", "ms", "frame", "where", "bad")}
+    for rec, offs, ol in decoded:
+        names = rec.dtype.names
+        k = rec.shape[0]
+        pos_name = "position" if "position" in names else "position_ext" if "position_ext" in names else None
+        pos = rec[pos_name].astype(np.float64) if pos_name else np.full((k, 3), np.nan)
+        if "quaternion" in names:
+            q = orientation_to_quat("quaternion", rec["quaternion"].astype(np.float64))
+        elif "euler" in names or "euler_ext" in names:
+            q = orientation_to_quat("euler", rec["euler" if "euler" in names else "euler_ext"].astype(np.float64))
+        elif "dcm" in names:
+            q = orientation_to_quat("dcm", rec["dcm"].astype(np.float64))
+        else:
+            q = np.full((k, 4), np.nan)
+        bad = np.zeros(k, dtype=bool)
+        if "crlf" in names:
+            bad |= ~np.all(rec["crlf"] == np.array([13, 10], dtype=np.uint8), axis=1)
+        if "space" in names:
+            bad |= rec["space"] != 32
+        cols["station"].append(rec["station"].astype(np.int64))
+        cols["err"].append(rec["err"].astype(np.uint8))
+        cols["pos"].append(pos)
+        cols["q"].append(q)
+        cols["ms"].append(rec["timestamp_ms"].astype(np.float64) if "timestamp_ms" in names else np.full(k, np.nan))
+        cols["frame"].append(rec["frame"].astype(np.int64) if "frame" in names else np.full(k, -1, dtype=np.int64))
+        cols["where"].append(offs)
+        cols["bad"].append(bad)
+    station = np.concatenate(cols["station"])
+    err = np.concatenate(cols["err"])
+    pos = np.concatenate(cols["pos"])
+    q = np.concatenate(cols["q"])
+    ms = np.concatenate(cols["ms"])
+    frame = np.concatenate(cols["frame"])
+    where = np.concatenate(cols["where"])
+    bad = np.concatenate(cols["bad"])
+    if bad.any():
+        issues.append(Issue("bad_line", int(bad.sum()), "removed",
+                            f"{int(bad.sum())} records with broken end-of-record bytes removed",
+                            [int(w) for w in where[bad][:20]], "byte"))
+    has_ms = bool(np.isfinite(ms).all())
+    has_frame = bool((frame >= 0).all())
+    streams = []
+    for s in np.unique(station):
+        sel = (station == s) & ~bad
+        if not sel.any():
+            continue
+        streams.append(RawStream(
+            sensor=int(s),
+            position=pos[sel],
+            quaternion=q[sel],
+            error_code=err[sel],
+            where=where[sel],
+            frame=frame[sel] if has_frame else None,
+            device_ms=ms[sel] if has_ms else None,
+        ))
+    return RawFile(path=None if path is None else str(path), format="liberty-binary", device=dev,
+                   where_unit="byte", streams=streams, issues=issues,
+                   first_bad=None)

@@ -1,0 +1,101 @@
+"""``read_recording``: detect the format of a LIBERTY recording, decode it and clean it."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from .ascii import parse_ascii
+from .binary import PREAMBLES, looks_binary, parse_binary
+from .clean import ReadOptions, clean_file
+from .csvfmt import parse_csv
+from .model import Demonstration
+from .raw import RawFile
+
+__all__ = ["read_recording", "read_bytes", "decode"]
+
+_FORMATS = ("binary", "ascii", "csv")
+
+
+def _options(options: dict[str, Any]) -> ReadOptions:
+    names = {f.name for f in dataclasses.fields(ReadOptions)}
+    unknown = sorted(set(options) - names)
+    if unknown:
+        raise TypeError(f"read_recording: unknown option(s) {unknown}; known: {sorted(names)}")
+    opts = ReadOptions(**options)
+    if opts.format is not None and opts.format not in _FORMATS:
+        raise InputError(f"format must be one of {_FORMATS}, got {opts.format!r}", field="format")
+    if opts.output_list is not None:
+        opts.output_list = tuple(int(c) for c in opts.output_list)
+    if opts.sensors is not None:
+        opts.sensors = tuple(int(s) for s in opts.sensors)
+    return opts
+
+
+def decode(data: bytes, opts: ReadOptions, path: str | None = None) -> RawFile:
+    """Decode bytes into raw streams (format detected unless ``opts.format`` says)."""
+    fmt = opts.format
+    if fmt is None:
+        head = data[:4096]
+        text_like = all(c in (9, 10, 13) or 32 <= c < 127 or c >= 128 for c in head[:512])
+        fmt = "binary" if (any(p in head for p in PREAMBLES) and looks_binary(head) and not text_like) else None
+        if fmt is None:
+            if not text_like and b"\x00" in head:
+                raise InputError("binary content without LIBERTY/PATRIOT/LATUS records: not a recording", path=path,
+                                 line=1)
+    if fmt == "binary":
+        return parse_binary(data, path=path, output_list=opts.output_list, device=opts.device)
+    text = data.decode("utf-8", errors="replace")
+    if fmt is None:
+        first = next((ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), "")
+        tok = first.split(None, 1)[0] if first.split() else ""
+        fmt = "ascii" if (tok[:2].isdigit() and "," not in first) else "csv"
+    if fmt == "ascii":
+        lines = text.splitlines(keepends=True)
+        skip = 0
+        while skip < len(lines) and lines[skip].lstrip().startswith("#"):
+            skip += 1
+        return parse_ascii("".join(lines[skip:]), path=path, output_list=opts.output_list, first_line=skip + 1,
+                           device=opts.device or "LIBERTY")
+    return parse_csv(text, path=path, column_map=opts.column_map, device=opts.device or "unknown")
+
+
+def read_bytes(data: bytes, *, name: str | None = None, **options: Any) -> list[Demonstration]:
+    """Like :func:`read_recording` for content already in memory (``name`` is used in messages)."""
+    opts = _options(options)
+    raw = decode(data, opts, name)
+    if opts.rate_hz is None and raw.declared_rate_hz is not None:
+        opts = dataclasses.replace(opts, rate_hz=raw.declared_rate_hz)
+    return clean_file(raw, opts)
+
+
+def read_recording(path: str | os.PathLike[str], **options: Any) -> list[Demonstration]:
+    """Read a LIBERTY recording (binary, ASCII or CSV) into one Demonstration per sensor.
+
+    Parameters
+    ----------
+    path : path-like
+        The recording.
+    **options
+        See :class:`hp6glue.capture.clean.ReadOptions`: ``units``, ``rate_hz``, ``strict``, ``format``,
+        ``output_list``, ``column_map``, ``sensors``, ``device``, ``max_host_gap_s``, ``flip_min_jump_m``,
+        ``snap_tolerance``, ``repair_flips``, ``out_of_map_codes``.
+
+    Returns
+    -------
+    list of Demonstration
+        Sorted by sensor.
+
+    Raises
+    ------
+    InputError
+        The file is not a recording (naming the file and the first bad line), an option is invalid,
+        or ``strict=True`` and the file has any dirt.
+    """
+    p = Path(path)
+    data = p.read_bytes()
+    demos = read_bytes(data, name=str(p), **options)
+    return sorted(demos, key=lambda d: d.sensor)
