@@ -34,6 +34,8 @@ __all__ = [
 # Public names provided by submodules, resolved lazily (PEP 562).
 _LAZY = {
     "Robot": ("hp6glue.robot", "Robot"),
+    "read_recording": ("hp6glue.capture", "read_recording"),
+    "Demonstration": ("hp6glue.capture", "Demonstration"),
 }
 
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import InputError
-from .binary import COMMON_OUTPUT_LISTS
+from .binary import COMMON_OUTPUT_LISTS, counter_check
 from .model import Issue
 from .raw import RawFile, RawStream, orientation_to_quat, parse_numeric_lines
 
@@ -52,8 +52,7 @@ def _plausible(vals: np.ndarray, output_list: Sequence[int]) -> float:
             checks.append(np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2)) < 1e-3)
         for c in (8, 9):
             if c in cols:
-                v = vals[:, cols[c]][:, 0]
-                checks.append((v >= 0) & (v == np.round(v)))
+                checks.append(counter_check(vals[:, cols[c]][:, 0], c))
     return float(np.mean([c.mean() for c in checks])) if checks else 0.0
 
 

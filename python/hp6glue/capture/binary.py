@@ -56,7 +56,28 @@ COMMON_OUTPUT_LISTS: tuple[tuple[int, ...], ...] = (
     (8, 9, 2, 4, 1),
     (9, 2, 4, 1),
     (8, 9, 3, 7, 1),
+    (2, 7, 9, 1),
+    (3, 7, 9, 1),
+    (2, 7, 8, 9, 1),
+    (3, 7, 8, 9, 1),
 )
+
+
+def counter_check(values, code: int):
+    """Per-record check that an integer column behaves as a frame count (code 9: steps of about 1) or a
+    millisecond timestamp (code 8: steps of several ms at <= 240 Hz); tells the two apart."""
+    v = np.asarray(values, dtype=np.float64)
+    ok = np.isfinite(v) & (v >= 0) & (v == np.round(v))
+    d = np.diff(v[ok]) if ok.sum() > 1 else np.zeros(0)
+    d = d[d > 0]
+    if d.size == 0 and ok.sum() > 2:
+        return np.zeros_like(ok)  # a counter that never advances is not a counter
+    if d.size:
+        med = float(np.median(d))
+        fits = med <= 1.5 if code == 9 else med >= 3.0
+        if not fits:
+            ok = np.zeros_like(ok)
+    return ok
 _MAX_PAYLOAD = 512
 
 
@@ -114,6 +135,9 @@ def _score(rec: np.ndarray, output_list: Sequence[int]) -> float:
         R = rec["dcm"].astype(np.float64).reshape(-1, 3, 3)
         with np.errstate(all="ignore"):
             checks.append(np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2)) < 1e-3)
+    for name, code in (("timestamp_ms", 8), ("frame", 9)):
+        if name in names:
+            checks.append(counter_check(rec[name], code))
     for name in ("position", "position_ext"):
         if name in names:
             p = rec[name].astype(np.float64)
@@ -174,6 +198,14 @@ def _walk(b: np.ndarray) -> tuple[list[tuple[int, int, int]], list[tuple[int, in
         idx = pos + np.arange(m, dtype=np.int64) * size
         good = valid[idx] & (length[idx] == length[pos]) & (pre[idx] == pre[pos])
         f = int(np.argmin(good)) if not good.all() else m
+        if f == 1 and pos + size < n and not valid[pos + size]:
+            # a lone "record" whose successor is not a header: likely a false preamble in garbage that
+            # swallowed the start of a real record; resynchronise on the next preamble inside it
+            inner = cand[(cand > pos) & (cand < pos + size)]
+            if inner.size:
+                skipped.append((pos, int(inner[0]) - pos))
+                pos = int(inner[0])
+                continue
         runs.append((pos, f, size))
         pos = pos + f * size
         if pos >= n:
@@ -221,41 +253,56 @@ def parse_binary(
     if truncated is not None:
         issues.append(Issue("truncated_record", 1, "skipped", "the last record is truncated", [truncated], "byte"))
 
-    # group runs by record size, decode each group with its output list
-    lists: dict[int, tuple[int, ...]] = {}
-    decoded: list[tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = []
-    for start, count, size in runs:
-        if count == 0:
-            continue
+    # group runs by record size; the dominant size must be understood, odd sizes that are not are garbage
+    by_size: dict[int, int] = {}
+    for _, count, size in runs:
+        by_size[size - 8] = by_size.get(size - 8, 0) + count
+    dominant = max(by_size, key=lambda k: by_size[k])
+    lists: dict[int, tuple[int, ...] | None] = {}
+    for start, count, size in sorted(runs, key=lambda r: r[2] - 8 != dominant):
         L = size - 8
-        if L not in lists:
-            if output_list is not None:
-                ol = tuple(int(c) for c in output_list)
-                try:
-                    ps = payload_size(ol)
-                except KeyError as exc:
-                    raise InputError(f"unknown output item code {exc}", path=path, field="output_list") from None
-                if ps != L:
-                    raise InputError(f"records carry {L} payload bytes but output list {list(ol)} has {ps}",
-                                     path=path, line=None, field="output_list")
-                lists[L] = ol
-            else:
-                best, best_score = None, 0.0
-                for ol in COMMON_OUTPUT_LISTS:
-                    if payload_size(ol) != L:
-                        continue
-                    probe = np.frombuffer(data, dtype=record_dtype(ol), count=min(count, 64), offset=start)
-                    sc = _score(probe, ol)
-                    if sc > best_score + 1e-9:
-                        best, best_score = ol, sc
-                if best is None or best_score < 0.9:
-                    raise InputError(f"cannot tell the output list of {L}-byte records (byte {start}); pass "
-                                     "output_list=", path=path, field="output_list")
-                lists[L] = best
-        ol = lists[L]
+        if L in lists:
+            continue
+        if output_list is not None:
+            ol = tuple(int(c) for c in output_list)
+            try:
+                ps = payload_size(ol)
+            except KeyError as exc:
+                raise InputError(f"unknown output item code {exc}", path=path, field="output_list") from None
+            lists[L] = ol if ps == L else None
+            if L == dominant and ps != L:
+                raise InputError(f"records carry {L} payload bytes but output list {list(ol)} has {ps}",
+                                 path=path, field="output_list")
+            continue
+        best, best_score = None, 0.0
+        for ol in COMMON_OUTPUT_LISTS:
+            if payload_size(ol) != L:
+                continue
+            probe = np.frombuffer(data, dtype=record_dtype(ol), count=min(count, 64), offset=start)
+            sc = _score(probe, ol)
+            if sc > best_score + 1e-9:
+                best, best_score = ol, sc
+        if best is None or best_score < 0.9:
+            if L == dominant:
+                raise InputError(f"cannot tell the output list of {L}-byte records (byte {start}); pass "
+                                 "output_list=", path=path, field="output_list")
+            best = None
+        lists[L] = best
+    decoded: list[tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = []
+    odd: list[tuple[int, int]] = []
+    for start, count, size in runs:
+        ol = lists[size - 8]
+        if ol is None:
+            odd.append((start, count * size))
+            continue
         rec = np.frombuffer(data, dtype=record_dtype(ol), count=count, offset=start)
         offs = start + np.arange(count, dtype=np.int64) * size
         decoded.append((rec, offs, ol))
+    if odd:
+        tot = sum(o[1] for o in odd)
+        issues.append(Issue("garbage_bytes", tot, "skipped",
+                            f"{tot} bytes in {len(odd)} places looked like records of an unknown size (skipped)",
+                            [o[0] for o in odd[:20]], "byte"))
     if not decoded:
         raise InputError("no complete binary record found: not a recording", path=path)
 

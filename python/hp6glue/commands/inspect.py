@@ -1,0 +1,82 @@
+"""``hp6glue inspect RECORDING``: what a LIBERTY recording holds and what the reader repaired."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "inspect",
+        help="show a LIBERTY recording's sensors, true rate, gaps, duplicates, flips and ranges",
+        description="Read a LIBERTY recording (binary, ASCII or CSV) and print, per sensor: samples, duration, "
+        "the recovered sample rate and how, units and why, gaps, duplicates removed, hemisphere flips repaired, "
+        "position and orientation ranges, and every issue found.",
+        epilog="examples:\n  hp6glue inspect demo.csv\n  hp6glue inspect demo.bin --json\n"
+        "  hp6glue inspect rec.csv --units cm --strict",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("recording", help="recording file")
+    p.add_argument("--json", action="store_true", help="print the facts as JSON (SI units)")
+    p.add_argument("--units", choices=["in", "cm", "mm", "m"], help="position unit of the file (default: inferred)")
+    p.add_argument("--rate", type=float, metavar="HZ", help="tracker rate (default: recovered from the file)")
+    p.add_argument("--format", choices=["binary", "ascii", "csv"], help="file format (default: detected)")
+    p.add_argument("--output-list", metavar="CODES", help="LIBERTY output list, e.g. 2,7,8,0 (binary/ASCII)")
+    p.add_argument("--strict", action="store_true", help="any dirt in the file is an error")
+    p.set_defaults(func=run)
+
+
+def read_options(args: argparse.Namespace) -> dict:
+    """Reader options from the common command-line flags."""
+    from ..errors import InputError
+
+    opts: dict = {"strict": bool(getattr(args, "strict", False))}
+    if getattr(args, "units", None):
+        opts["units"] = args.units
+    if getattr(args, "rate", None) is not None:
+        opts["rate_hz"] = args.rate
+    if getattr(args, "format", None):
+        opts["format"] = args.format
+    if getattr(args, "output_list", None):
+        try:
+            opts["output_list"] = tuple(int(c) for c in args.output_list.replace("O*", "").split(",") if c.strip())
+        except ValueError:
+            raise InputError(f"bad output list {args.output_list!r} (comma-separated item codes)",
+                             field="--output-list") from None
+    return opts
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..capture import read_recording
+
+    demos = read_recording(args.recording, **read_options(args))
+    facts = {
+        "recording": str(args.recording),
+        "format": demos[0].format,
+        "device": demos[0].device,
+        "sensors": [d.summary() for d in demos],
+    }
+    if args.json:
+        json.dump(facts, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    out = [f"{args.recording}: {facts['format']}, {facts['device']}, {len(demos)} sensor(s)"]
+    for d, s in zip(demos, facts["sensors"], strict=True):
+        lo = " ".join(f"{v * 1e3:.1f}" for v in s["position_min_m"])
+        hi = " ".join(f"{v * 1e3:.1f}" for v in s["position_max_m"])
+        out += [
+            f"sensor {d.sensor}: {s['samples']} samples, {s['duration_s']:.3f} s at {d.rate_hz:g} Hz",
+            f"  rate: {d.rate_method}",
+            f"  units: {d.units} ({d.units_reason})",
+            f"  gaps: {s['gaps']} ({s['missing_samples']} samples missing); duplicates removed: "
+            f"{s['duplicates_removed']}; hemisphere flips repaired: {s['flips_repaired']}",
+            f"  position range (mm): [{lo}] .. [{hi}]",
+            f"  largest rotation from the first sample: {s['max_rotation_from_first_deg']:.1f} deg",
+        ]
+        own = [i for i in d.issues if i.sensor == d.sensor or (i.sensor is None and d is demos[0])]
+        for i in own:
+            out.append(f"  - {i}")
+    print("\n".join(out))
+    return 0
