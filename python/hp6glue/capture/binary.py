@@ -8,6 +8,7 @@ one Python iteration.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -64,7 +65,7 @@ COMMON_OUTPUT_LISTS: tuple[tuple[int, ...], ...] = (
 
 
 def counter_check(values, code: int):
-    """Per-record check that an integer column behaves as a frame count (code 9: steps of about 1) or a
+    """Per-record check that an integer column behaves as a frame count (code 9: steps of 1-2) or a
     millisecond timestamp (code 8: steps of several ms at <= 240 Hz); tells the two apart."""
     v = np.asarray(values, dtype=np.float64)
     ok = np.isfinite(v) & (v >= 0) & (v == np.round(v))
@@ -74,7 +75,7 @@ def counter_check(values, code: int):
         return np.zeros_like(ok)  # a counter that never advances is not a counter
     if d.size:
         med = float(np.median(d))
-        fits = med <= 1.5 if code == 9 else med >= 3.0
+        fits = med <= 2.5 if code == 9 else med >= 3.0
         if not fits:
             ok = np.zeros_like(ok)
     return ok
@@ -83,6 +84,11 @@ _MAX_PAYLOAD = 512
 
 def record_dtype(output_list: Sequence[int]) -> np.dtype:
     """The numpy structured dtype of one record (header + items) for an output list."""
+    return _record_dtype(tuple(int(c) for c in output_list))
+
+
+@functools.lru_cache(maxsize=256)
+def _record_dtype(output_list: tuple[int, ...]) -> np.dtype:
     fields: list[tuple[str, str]] = [
         ("pre", "<u2"),
         ("station", "u1"),
@@ -115,6 +121,11 @@ def looks_binary(head: bytes) -> bool:
 
 def _score(rec: np.ndarray, output_list: Sequence[int]) -> float:
     """How well the first records fit an output list (1 = every check passes)."""
+    with np.errstate(all="ignore"):
+        return _score_impl(rec)
+
+
+def _score_impl(rec: np.ndarray) -> float:
     names = rec.dtype.names or ()
     checks = []
     if "crlf" in names:
@@ -307,6 +318,11 @@ def parse_binary(
         raise InputError("no complete binary record found: not a recording", path=path)
 
     # per-record columns
+    with np.errstate(invalid="ignore", over="ignore"):
+        return _columns(decoded, issues, path, dev)
+
+
+def _columns(decoded, issues: list[Issue], path, dev: str) -> RawFile:
     cols: dict[str, list[np.ndarray]] = {k: [] for k in ("station", "err", "pos", "q", "ms", "frame", "where", "bad")}
     for rec, offs, ol in decoded:
         names = rec.dtype.names
