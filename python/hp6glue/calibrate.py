@@ -24,7 +24,14 @@ from . import frames
 from .errors import InputError
 from .io import atomic_write
 
-__all__ = ["PivotResult", "Registration", "Calibration", "pivot_calibration", "register_points", "rotation_spread"]
+__all__ = [
+    "Calibration",
+    "PivotResult",
+    "Registration",
+    "pivot_calibration",
+    "register_points",
+    "rotation_spread",
+]
 
 Array = NDArray[np.float64]
 
@@ -254,7 +261,9 @@ def register_points(
     S = np.asarray(source_points, dtype=np.float64)
     W = np.asarray(work_points, dtype=np.float64)
     if S.ndim != 2 or S.shape[1] != 3 or S.shape != W.shape:
-        raise InputError(f"point registration needs two (N, 3) arrays of equal shape, got {S.shape} and {W.shape}")
+        raise InputError(
+            f"point registration needs two (N, 3) arrays of equal shape, got {S.shape} and {W.shape}"
+        )
     if S.shape[0] < 3:
         raise InputError(f"point registration needs at least 3 points, got {S.shape[0]}")
     if not (np.isfinite(S).all() and np.isfinite(W).all()):
@@ -319,5 +328,10 @@ class Calibration:
                 raise InputError(str(exc), path=p, field=key) from None
             return a
 
-        return cls(mat("T_marker_tip"), mat("T_work_source"), d.get("pivot"), d.get("registration"),
-                   list(d.get("notes", [])))
+        return cls(
+            mat("T_marker_tip"),
+            mat("T_work_source"),
+            d.get("pivot"),
+            d.get("registration"),
+            list(d.get("notes", [])),
+        )

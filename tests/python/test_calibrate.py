@@ -25,8 +25,14 @@ def test_pivot_recovers_the_tip_offset_to_half_a_mm_with_half_a_degree_noise():
     T_MT = sim.default_T_marker_tip()
     errs = []
     for seed in range(8):
-        tf = sim.simulate_pivot(T_MT, (0.45, -0.1, 0.25), n=1000, orientation_noise=np.radians(0.5),
-                                position_noise=0.0003, seed=seed)
+        tf = sim.simulate_pivot(
+            T_MT,
+            (0.45, -0.1, 0.25),
+            n=1000,
+            orientation_noise=np.radians(0.5),
+            position_noise=0.0003,
+            seed=seed,
+        )
         res = pivot_calibration(_poses(tf))
         errs.append(res.tip_in_marker - T_MT[:3, 3])
         np.testing.assert_allclose(res.pivot_in_source, (0.45, -0.1, 0.25), atol=1e-3)
@@ -78,7 +84,9 @@ def test_register_points_recovers_a_known_transform_with_residuals():
     noisy = S + rng.normal(0, 0.001, S.shape)
     reg = register_points(noisy, W)
     # residuals are the independent per-point distances
-    np.testing.assert_allclose(reg.residuals, np.linalg.norm(frames.apply(reg.T_work_source, noisy) - W, axis=1))
+    np.testing.assert_allclose(
+        reg.residuals, np.linalg.norm(frames.apply(reg.T_work_source, noisy) - W, axis=1)
+    )
     assert reg.rms < 0.002
     # three points are enough
     assert register_points(S[:3], W[:3]).rms < 1e-12
@@ -101,23 +109,36 @@ def test_cli_pivot_and_register_write_one_calibration(tmp_path):
     rec = tmp_path / "pivot.csv"
     write_fieldtrip_csv(rec, tf, units="cm")
     cal = tmp_path / "calibration.json"
-    out = subprocess.run([sys.executable, "-m", "hp6glue", "calibrate", "pivot", str(rec), "--out", str(cal),
-                          "--json"], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "hp6glue", "calibrate", "pivot", str(rec), "--out", str(cal), "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert np.linalg.norm(np.array(json.loads(out)["tip_in_marker_m"]) - T_MT[:3, 3]) < 0.5e-3
     T = frames.make_transform(Rotation.from_rotvec([0.1, 0.2, 0.3]).as_matrix(), [0.5, 0.0, 0.2])
     W = np.array([[0, 0, 0], [0.4, 0, 0], [0.4, 0.25, 0], [0, 0.25, 0.01]])
     S = frames.apply(frames.invert(T), W)
     pts = tmp_path / "points.csv"
-    pts.write_text("name,source_x_mm,source_y_mm,source_z_mm,work_x_mm,work_y_mm,work_z_mm\n" + "".join(
-        f"P{i},{s[0]*1e3!r},{s[1]*1e3!r},{s[2]*1e3!r},{w[0]*1e3!r},{w[1]*1e3!r},{w[2]*1e3!r}\n"
-        for i, (s, w) in enumerate(zip(S.tolist(), W.tolist(), strict=True))))
-    subprocess.run([sys.executable, "-m", "hp6glue", "calibrate", "register", str(pts), "--out", str(cal)],
-                   capture_output=True, text=True, check=True)
+    pts.write_text(
+        "name,source_x_mm,source_y_mm,source_z_mm,work_x_mm,work_y_mm,work_z_mm\n"
+        + "".join(
+            f"P{i},{s[0] * 1e3!r},{s[1] * 1e3!r},{s[2] * 1e3!r},{w[0] * 1e3!r},{w[1] * 1e3!r},{w[2] * 1e3!r}\n"
+            for i, (s, w) in enumerate(zip(S.tolist(), W.tolist(), strict=True))
+        )
+    )
+    subprocess.run(
+        [sys.executable, "-m", "hp6glue", "calibrate", "register", str(pts), "--out", str(cal)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     c = Calibration.load(cal)
     np.testing.assert_allclose(c.T_work_source, T, atol=1e-9)
     np.testing.assert_allclose(c.T_marker_tip[:3, 3], T_MT[:3, 3], atol=0.5e-3)
     little = sim.simulate_pivot(n=300, max_tilt=np.radians(3), seed=2)
     write_fieldtrip_csv(rec, little, units="cm")
-    bad = subprocess.run([sys.executable, "-m", "hp6glue", "calibrate", "pivot", str(rec)], capture_output=True,
-                         text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "hp6glue", "calibrate", "pivot", str(rec)], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and "too little rotation" in bad.stderr and "pivot.csv" in bad.stderr

@@ -42,8 +42,14 @@ def ideal(tmp_path_factory):
 def noisy(tmp_path_factory):
     P, N = small_path()
     tr = sim.TrackerModel(dropout_rate=0.5, repeat_fraction=0.05)
-    rec = sim.simulate_demonstration(P, N, closed=True, tracker=tr, seed=2,
-                                     T_source_reference=frames.make_transform(None, [0.3, -0.2, 0.1]))
+    rec = sim.simulate_demonstration(
+        P,
+        N,
+        closed=True,
+        tracker=tr,
+        seed=2,
+        T_source_reference=frames.make_transform(None, [0.3, -0.2, 0.1]),
+    )
     files = rec.write(tmp_path_factory.mktemp("noisy"), formats=("csv", "corpus", "bin", "ascii"))
     return rec, files
 
@@ -62,10 +68,16 @@ def test_ideal_tracker_recording_gives_the_true_tip_exactly(ideal, fmt):
     np.testing.assert_allclose(demo.t, rec.t, rtol=0, atol=1e-12)
     # the tip through the true calibration, in the work frame, equals the simulated tip (float32 of the file)
     T_WS = frames.invert(rec.T_source_work)
-    tip_w = frames.apply(frames.compose(T_WS, demo.transforms()), np.broadcast_to(rec.T_marker_tip[:3, 3], (demo.n, 3)))
-    assert np.abs(tip_w - rec.tip_position).max() < 2e-6  # float32 of ~30 in is 2e-6 in; the lever adds rotation
-    gun = frames.quat_multiply(frames.matrix_to_quat(T_WS[:3, :3]),
-                               frames.quat_multiply(demo.quaternion, frames.matrix_to_quat(rec.T_marker_tip[:3, :3])))
+    tip_w = frames.apply(
+        frames.compose(T_WS, demo.transforms()), np.broadcast_to(rec.T_marker_tip[:3, 3], (demo.n, 3))
+    )
+    assert (
+        np.abs(tip_w - rec.tip_position).max() < 2e-6
+    )  # float32 of ~30 in is 2e-6 in; the lever adds rotation
+    gun = frames.quat_multiply(
+        frames.matrix_to_quat(T_WS[:3, :3]),
+        frames.quat_multiply(demo.quaternion, frames.matrix_to_quat(rec.T_marker_tip[:3, :3])),
+    )
     assert frames.quat_angle(gun, rec.gun_quaternion).max() < 1e-6
     assert demo.issues == [] or all(i.kind == "bursty_host_time" for i in demo.issues)
 
@@ -81,7 +93,9 @@ def test_noisy_recording_matches_what_the_tracker_reported(noisy, fmt):
         # binary holds the float32 itself; text holds 9 significant digits of it (within one float32 ulp)
         rtol = 1e-15 if fmt == "bin" else 1.2e-7
         np.testing.assert_allclose(d.position, f32_round_trip(rp.position[k], UNITS[fmt]), rtol=rtol, atol=0)
-        tol = 1e-6 if fmt == "csv" else 2e-7  # csv holds float32 Euler degrees, the others float32 quaternions
+        tol = (
+            1e-6 if fmt == "csv" else 2e-7
+        )  # csv holds float32 Euler degrees, the others float32 quaternions
         assert frames.quat_angle(d.quaternion, rp.quaternion[k]).max() < tol
         assert d.issue_count("repeated_samples") == int(rp.repeat.sum())
         # gaps: the sample after each dropout is flagged, and the count is right
@@ -115,7 +129,9 @@ def test_hemisphere_flips_are_detected_and_repaired(tmp_path):
     T_MT = frames.make_transform(None, [0.0, 0.0, 0.1])
     tr = sim.TrackerModel.ideal()
     tr.hemisphere = (1.0, 0.0, 0.0)
-    rec = sim.simulate_demonstration(P, N, closed=True, tracker=tr, T_source_work=T_SW, T_marker_tip=T_MT, seed=3)
+    rec = sim.simulate_demonstration(
+        P, N, closed=True, tracker=tr, T_source_work=T_SW, T_marker_tip=T_MT, seed=3
+    )
     assert 0 < rec.mirrored.sum() < rec.mirrored.size
     files = rec.write(tmp_path, formats=("bin",))
     (d,) = read_recording(files["bin"], units="in")
@@ -153,8 +169,15 @@ def _frames(n=50, sensors=(1,), rate=240.0, seed=0):
     S = len(sensors)
     p = np.array([0.4, 0.1, 0.2]) + rng.normal(0, 0.01, (S, n, 3))
     q = frames.rotvec_to_quat(rng.normal(0, 0.5, (S * n, 3))).reshape(S, n, 4)
-    return TrackerFrames(np.arange(n, dtype=np.int64), tuple(sensors), p, q, np.zeros((S, n), np.uint8),
-                         np.zeros(n, np.int64), rate)
+    return TrackerFrames(
+        np.arange(n, dtype=np.int64),
+        tuple(sensors),
+        p,
+        q,
+        np.zeros((S, n), np.uint8),
+        np.zeros(n, np.int64),
+        rate,
+    )
 
 
 def test_binary_resynchronises_after_garbage_and_names_byte_offsets():
@@ -173,7 +196,9 @@ def test_binary_resynchronises_after_garbage_and_names_byte_offsets():
         read_bytes(dirty, name="x.bin", units="in", strict=True)
 
 
-@pytest.mark.parametrize("ol", [(2, 4, 1), (2, 7, 8, 0), (8, 9, 11, 3, 7), (2, 6, 1), (9, 3, 5, 1), (2, 7, 11, 12, 1)])
+@pytest.mark.parametrize(
+    "ol", [(2, 4, 1), (2, 7, 8, 0), (8, 9, 11, 3, 7), (2, 6, 1), (9, 3, 5, 1), (2, 7, 11, 12, 1)]
+)
 def test_binary_any_output_list_declared_or_inferred(ol):
     tf = _frames(30)
     data = binary_bytes(tf, output_list=ol, units="cm")
@@ -236,13 +261,18 @@ def test_explicit_column_map(tmp_path):
     pos = tf.position[0] * 1000
     t = np.arange(25) / 240.0
     rows = ["qx;qy;qz;qw;when;X;Y;Z"] + [
-        ";".join(repr(float(v)) for v in (q[i, 1], q[i, 2], q[i, 3], q[i, 0], t[i], *pos[i])) for i in range(25)
+        ";".join(repr(float(v)) for v in (q[i, 1], q[i, 2], q[i, 3], q[i, 0], t[i], *pos[i]))
+        for i in range(25)
     ]
     p.write_text("\n".join(rows) + "\n")
     with pytest.raises(InputError, match="column_map"):
         read_recording(p)
-    cmap = {"time": "when", "time_is_device": True, "units": "mm",
-            "sensors": {3: {"position": ["X", "Y", "Z"], "quaternion": ["qw", "qx", "qy", "qz"]}}}
+    cmap = {
+        "time": "when",
+        "time_is_device": True,
+        "units": "mm",
+        "sensors": {3: {"position": ["X", "Y", "Z"], "quaternion": ["qw", "qx", "qy", "qz"]}},
+    }
     for m in (cmap, ColumnMap.from_dict(cmap)):
         (d,) = read_recording(p, column_map=m)
         assert d.sensor == 3 and d.rate_hz == 240.0 and "device timestamps" in d.rate_method
@@ -253,14 +283,17 @@ def test_explicit_column_map(tmp_path):
         read_recording(p, column_map=bad)
 
 
-@pytest.mark.parametrize("content", [
-    b"",
-    b"hello world\nthis is not a recording\n",
-    b"a,b,c\n1,2,3\n4,5,6\n",
-    b"\x00\x01\x02\x03" * 100,
-    b"%PDF-1.4\n%\xe2\xe3\xcf\xd3\n1 0 obj\n",
-    b"Time,w1,x1,y1,z1,loc1_x,loc1_y,loc1_z\nfoo,bar\nbaz,qux\n",
-])
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"",
+        b"hello world\nthis is not a recording\n",
+        b"a,b,c\n1,2,3\n4,5,6\n",
+        b"\x00\x01\x02\x03" * 100,
+        b"%PDF-1.4\n%\xe2\xe3\xcf\xd3\n1 0 obj\n",
+        b"Time,w1,x1,y1,z1,loc1_x,loc1_y,loc1_z\nfoo,bar\nbaz,qux\n",
+    ],
+)
 def test_non_recordings_fail_with_one_input_error_naming_the_file(tmp_path, content):
     p = tmp_path / "junk.dat"
     p.write_bytes(content)
@@ -270,7 +303,7 @@ def test_non_recordings_fail_with_one_input_error_naming_the_file(tmp_path, cont
 
 
 def test_strict_mode_and_unknown_options(noisy):
-    rec, files = noisy
+    _rec, files = noisy
     with pytest.raises(InputError, match=r"strict mode: .*repeat"):
         read_recording(files["csv"], strict=True)
     with pytest.raises(TypeError, match="unknown option"):
@@ -282,16 +315,25 @@ def test_strict_mode_and_unknown_options(noisy):
 
 def test_inspect_cli_json(noisy):
     rec, files = noisy
-    out = subprocess.run([sys.executable, "-m", "hp6glue", "inspect", str(files["bin"]), "--json"],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "hp6glue", "inspect", str(files["bin"]), "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     facts = json.loads(out)
     assert facts["format"] == "liberty-binary" and facts["device"] == "LIBERTY"
     s1 = facts["sensors"][0]
     assert s1["rate_hz"] == 240.0 and s1["duplicates_removed"] == int(rec.reported.repeat.sum())
     assert s1["missing_samples"] == rec.t.size - rec.reported.frame.size
-    text = subprocess.run([sys.executable, "-m", "hp6glue", "inspect", str(files["corpus"])],
-                          capture_output=True, text=True, check=True).stdout
+    text = subprocess.run(
+        [sys.executable, "-m", "hp6glue", "inspect", str(files["corpus"])],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert "sensor 2" in text and "duplicate structure" in text
-    bad = subprocess.run([sys.executable, "-m", "hp6glue", "inspect", str(files["truth_json"])],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "hp6glue", "inspect", str(files["truth_json"])], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "truth.json" in bad.stderr

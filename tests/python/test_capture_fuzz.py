@@ -13,7 +13,13 @@ from hypothesis import strategies as st
 
 from hp6glue import frames
 from hp6glue.capture import read_bytes
-from hp6glue.capture.writers import TrackerFrames, binary_bytes, write_ascii, write_corpus_csv, write_fieldtrip_csv
+from hp6glue.capture.writers import (
+    TrackerFrames,
+    binary_bytes,
+    write_ascii,
+    write_corpus_csv,
+    write_fieldtrip_csv,
+)
 from hp6glue.errors import InputError
 
 N_EACH = 2000  # x 5 parsers/layouts = 10k inputs
@@ -28,8 +34,16 @@ def _frames(n=12, sensors=(1, 2)):
     err[0, 3] = ord("u")
     rep = np.zeros(n, np.int64)
     rep[5] = 1
-    return TrackerFrames(np.arange(n, dtype=np.int64) + (np.arange(n) > 6), tuple(sensors), p, q, err, rep, 240.0,
-                         host_time=1.7e9 + np.arange(n) * 1e-4)
+    return TrackerFrames(
+        np.arange(n, dtype=np.int64) + (np.arange(n) > 6),
+        tuple(sensors),
+        p,
+        q,
+        err,
+        rep,
+        240.0,
+        host_time=1.7e9 + np.arange(n) * 1e-4,
+    )
 
 
 def _text(writer, **kw) -> bytes:
@@ -50,7 +64,11 @@ BASES = {
 }
 
 edits = st.lists(
-    st.tuples(st.floats(0, 1), st.sampled_from(["insert", "delete", "overwrite"]), st.binary(min_size=1, max_size=12)),
+    st.tuples(
+        st.floats(0, 1),
+        st.sampled_from(["insert", "delete", "overwrite"]),
+        st.binary(min_size=1, max_size=12),
+    ),
     max_size=6,
 )
 
@@ -80,8 +98,12 @@ def _read(data: bytes, **kw) -> None:
         assert np.allclose(np.linalg.norm(d.quaternion, axis=1), 1.0, atol=1e-6)
 
 
-FUZZ = settings(max_examples=N_EACH, deadline=None, derandomize=True,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+FUZZ = settings(
+    max_examples=N_EACH,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 
 @FUZZ
@@ -109,8 +131,10 @@ def test_fuzz_corpus_csv(ops):
 
 
 @FUZZ
-@given(data=st.binary(max_size=300) | st.text(max_size=200).map(str.encode),
-       fmt=st.sampled_from([None, "binary", "ascii", "csv"]))
+@given(
+    data=st.binary(max_size=300) | st.text(max_size=200).map(str.encode),
+    fmt=st.sampled_from([None, "binary", "ascii", "csv"]),
+)
 def test_fuzz_arbitrary_bytes(data, fmt):
     _read(data, format=fmt)
 

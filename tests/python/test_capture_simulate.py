@@ -48,7 +48,9 @@ def test_gun_orientation_follows_the_documented_convention(steady):
     t = np.gradient(steady.path_position, axis=0)[idx]
     t /= np.linalg.norm(t, axis=1, keepdims=True)
     R_WP = np.stack([t, np.cross(-n, t), -n], axis=2)
-    R_PT = Rotation.from_euler("YXZ", np.column_stack([steady.travel_angle, steady.work_angle, steady.spin])[idx])
+    R_PT = Rotation.from_euler(
+        "YXZ", np.column_stack([steady.travel_angle, steady.work_angle, steady.spin])[idx]
+    )
     want = Rotation.from_matrix(R_WP) * R_PT
     got = Rotation.from_quat(steady.gun_quaternion[idx][:, [1, 2, 3, 0]])
     assert np.degrees((want.inv() * got).magnitude()).max() < 0.3  # tangent from finite differences
@@ -112,8 +114,9 @@ def test_tracker_error_model():
     ang = np.degrees(frames.quat_angle(rec.reported.quaternion[0], rec.marker_quaternion[0]))
     assert 0.1 < np.median(ang) < 1.0
     # a source-sensor distance of 1 m and more gives the paper's 60 mm
-    far = sim.simulate_demonstration(P, N, closed=True, tracker=tr, seed=3,
-                                     T_source_work=frames.make_transform(None, [1.2, 0, 0.3]))
+    far = sim.simulate_demonstration(
+        P, N, closed=True, tracker=tr, seed=3, T_source_work=frames.make_transform(None, [1.2, 0, 0.3])
+    )
     zerr = far.reported.position[0, :, 2] - far.marker_position[0, :, 2]
     assert np.median(zerr) == pytest.approx(0.060, abs=0.001)
 
@@ -131,4 +134,6 @@ def test_ground_truth_round_trip_and_open_paths(tmp_path):
     np.testing.assert_array_equal(gt.T_marker_tip, rec.T_marker_tip)
     assert gt.meta["skill"]["speed"] == rec.skill.speed
     assert gt.meta["dirt"]["dropped_frames"] == rec.t.size - rec.reported.frame.size
-    np.testing.assert_array_equal(sim.load_ground_truth(files["truth_npz"]).reported_frame, rec.reported.frame)
+    np.testing.assert_array_equal(
+        sim.load_ground_truth(files["truth_npz"]).reported_frame, rec.reported.frame
+    )

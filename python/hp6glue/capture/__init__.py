@@ -21,18 +21,18 @@ from .model import (
 from .reader import read_bytes, read_recording
 
 __all__ = [
-    "read_recording",
-    "read_bytes",
+    "FLAG_DEVICE_ERROR",
+    "FLAG_FLIP_REPAIRED",
+    "FLAG_GAP_BEFORE",
+    "FLAG_NAMES",
+    "FLAG_OUT_OF_MAP",
+    "NOMINAL_RATES_HZ",
+    "ColumnMap",
     "Demonstration",
     "Issue",
     "ReadOptions",
-    "ColumnMap",
     "SensorColumns",
-    "NOMINAL_RATES_HZ",
     "infer_units",
-    "FLAG_GAP_BEFORE",
-    "FLAG_FLIP_REPAIRED",
-    "FLAG_OUT_OF_MAP",
-    "FLAG_DEVICE_ERROR",
-    "FLAG_NAMES",
+    "read_bytes",
+    "read_recording",
 ]

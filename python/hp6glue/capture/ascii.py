@@ -16,7 +16,7 @@ from .binary import COMMON_OUTPUT_LISTS, counter_check
 from .model import Issue
 from .raw import RawFile, RawStream, orientation_to_quat, parse_numeric_lines
 
-__all__ = ["ASCII_TOKENS", "parse_ascii", "format_ascii_item_count"]
+__all__ = ["ASCII_TOKENS", "format_ascii_item_count", "parse_ascii"]
 
 #: numbers each item contributes to an ASCII record
 ASCII_TOKENS = {0: 0, 1: 0, 2: 3, 3: 3, 4: 3, 5: 3, 6: 9, 7: 4, 8: 1, 9: 1, 10: 1, 11: 1, 12: 1, 14: 1}
@@ -57,7 +57,12 @@ def _plausible(vals: np.ndarray, output_list: Sequence[int]) -> float:
 
 
 def parse_ascii(
-    text: str, *, path=None, output_list: Sequence[int] | None = None, first_line: int = 1, device: str = "LIBERTY"
+    text: str,
+    *,
+    path=None,
+    output_list: Sequence[int] | None = None,
+    first_line: int = 1,
+    device: str = "LIBERTY",
 ) -> RawFile:
     """Decode LIBERTY ASCII output.
 
@@ -93,8 +98,9 @@ def parse_ascii(
     ntok = np.fromiter((len(t.split()) for t in tails), dtype=np.int64, count=len(tails))
     good_head = (station >= 1) & (station <= 16)
     if not good_head.any():
-        raise InputError("no LIBERTY ASCII record (station number first): not a recording", path=path,
-                         line=int(line_no[0]))
+        raise InputError(
+            "no LIBERTY ASCII record (station number first): not a recording", path=path, line=int(line_no[0])
+        )
     counts = np.bincount(ntok[good_head])
     width = int(np.argmax(counts))
     if output_list is not None:
@@ -104,7 +110,9 @@ def parse_ascii(
         width = format_ascii_item_count(ol)
     cand = good_head & (ntok == width)
     if width == 0 or cand.sum() == 0:
-        raise InputError("no LIBERTY ASCII record with values: not a recording", path=path, line=int(line_no[0]))
+        raise InputError(
+            "no LIBERTY ASCII record with values: not a recording", path=path, line=int(line_no[0])
+        )
     sel = np.flatnonzero(cand)
     vals, ok = parse_numeric_lines([tails[j] for j in sel], width, None)
     good = np.zeros(len(idx), dtype=bool)
@@ -113,11 +121,20 @@ def parse_ascii(
     bad = ~good
     if good.sum() < 0.5 * len(idx):
         first_bad = int(line_no[np.flatnonzero(bad)[0]])
-        raise InputError("not a LIBERTY ASCII recording (most lines are not records)", path=path, line=first_bad)
+        raise InputError(
+            "not a LIBERTY ASCII recording (most lines are not records)", path=path, line=first_bad
+        )
     if bad.any():
-        issues.append(Issue("bad_line", int(bad.sum()), "skipped",
-                            f"{int(bad.sum())} lines are not {width}-value records (truncated or garbled)",
-                            [int(w) for w in line_no[bad][:20]], "line"))
+        issues.append(
+            Issue(
+                "bad_line",
+                int(bad.sum()),
+                "skipped",
+                f"{int(bad.sum())} lines are not {width}-value records (truncated or garbled)",
+                [int(w) for w in line_no[bad][:20]],
+                "line",
+            )
+        )
     if output_list is None:
         best, best_score = None, 0.0
         for ol in COMMON_OUTPUT_LISTS:
@@ -127,8 +144,12 @@ def parse_ascii(
             if sc > best_score + 1e-9:
                 best, best_score = ol, sc
         if best is None or best_score < 0.9:
-            raise InputError(f"cannot tell the output list of {width}-value ASCII records; pass output_list=",
-                             path=path, line=int(line_no[good][0]), field="output_list")
+            raise InputError(
+                f"cannot tell the output list of {width}-value ASCII records; pass output_list=",
+                path=path,
+                line=int(line_no[good][0]),
+                field="output_list",
+            )
         ol = best
     cols = _columns(ol)
     n = vals.shape[0]
@@ -158,6 +179,12 @@ def parse_ascii(
         if s.frame is not None and (s.frame < 0).any():
             badf = s.frame < 0
             s.position[badf] = np.nan
-    return RawFile(path=None if path is None else str(path), format="liberty-ascii", device=device,
-                   where_unit="line", streams=streams, issues=issues,
-                   first_bad=int(line_no[bad][0]) if bad.any() else None)
+    return RawFile(
+        path=None if path is None else str(path),
+        format="liberty-ascii",
+        device=device,
+        where_unit="line",
+        streams=streams,
+        issues=issues,
+        first_bad=int(line_no[bad][0]) if bad.any() else None,
+    )

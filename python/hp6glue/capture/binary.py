@@ -17,7 +17,7 @@ from ..errors import InputError
 from .model import Issue
 from .raw import RawFile, RawStream, orientation_to_quat
 
-__all__ = ["ITEMS", "PREAMBLES", "COMMON_OUTPUT_LISTS", "record_dtype", "parse_binary", "looks_binary"]
+__all__ = ["COMMON_OUTPUT_LISTS", "ITEMS", "PREAMBLES", "looks_binary", "parse_binary", "record_dtype"]
 
 #: LIBERTY output-list item code -> (name, size in bytes, numpy dtype string of the payload item)
 ITEMS: dict[int, tuple[str, int, str]] = {
@@ -37,7 +37,7 @@ ITEMS: dict[int, tuple[str, int, str]] = {
     14: ("digital_io", 4, "<i4"),
 }
 PREAMBLES = {b"LY": "LIBERTY", b"PA": "PATRIOT", b"LU": "LATUS"}
-_PRE_CODES = np.array([int.from_bytes(p, "little") for p in PREAMBLES], dtype=np.uint16)
+_PRE_PAIRS = tuple((p[0], p[1]) for p in PREAMBLES)
 #: Output lists tried (in order) when a file does not say which one it used.
 COMMON_OUTPUT_LISTS: tuple[tuple[int, ...], ...] = (
     (2, 4, 1),
@@ -79,6 +79,8 @@ def counter_check(values, code: int):
         if not fits:
             ok = np.zeros_like(ok)
     return ok
+
+
 _MAX_PAYLOAD = 512
 
 
@@ -114,7 +116,11 @@ def payload_size(output_list: Sequence[int]) -> int:
 def looks_binary(head: bytes) -> bool:
     """Whether the first bytes contain a LIBERTY-family preamble followed by a plausible header."""
     for i in range(max(0, min(len(head), 4096) - 7)):
-        if head[i : i + 2] in PREAMBLES and 1 <= head[i + 2] <= 16 and head[i + 6] + 256 * head[i + 7] <= _MAX_PAYLOAD:
+        if (
+            head[i : i + 2] in PREAMBLES
+            and 1 <= head[i + 2] <= 16
+            and head[i + 6] + 256 * head[i + 7] <= _MAX_PAYLOAD
+        ):
             return True
     return False
 
@@ -164,8 +170,28 @@ def _walk(b: np.ndarray) -> tuple[list[tuple[int, int, int]], list[tuple[int, in
     n = b.size
     if n < 8:
         return [], ([(0, n)] if n else []), None
-    two = b[:-1].astype(np.uint16) | (b[1:].astype(np.uint16) << 8)
-    cand = np.flatnonzero(np.isin(two, _PRE_CODES))
+    # fast path: the whole file is one run of equal records (a clean recording)
+    if tuple(b[:2].tolist()) in _PRE_PAIRS:
+        size = 8 + (int(b[6]) | (int(b[7]) << 8))
+        if 8 < size <= 8 + _MAX_PAYLOAD and n % size == 0:
+            hdr = b.reshape(-1, size)[:, :8]
+            st = hdr[:, 2]
+            c = hdr[:, 3] | 32
+            if (
+                (hdr[:, 0] == b[0]).all()
+                and (hdr[:, 1] == b[1]).all()
+                and (hdr[:, 6] == b[6]).all()
+                and (hdr[:, 7] == b[7]).all()
+                and ((st >= 1) & (st <= 16)).all()
+                and ((c >= 97) & (c <= 122)).all()
+            ):
+                return [(0, n // size, size)], [], None
+    lo, hi = b[:-1], b[1:]
+    hit = np.zeros(n - 1, dtype=bool)
+    for first, second in _PRE_PAIRS:
+        hit |= (lo == first) & (hi == second)
+    two = lo.astype(np.uint16) | (hi.astype(np.uint16) << 8)
+    cand = np.flatnonzero(hit)
     cand = cand[cand + 8 <= n]
     st = b[cand + 2]
     ln = b[cand + 6].astype(np.int64) | (b[cand + 7].astype(np.int64) << 8)
@@ -253,16 +279,27 @@ def parse_binary(
     runs, skipped, truncated = _walk(b)
     issues: list[Issue] = []
     if not runs:
-        raise InputError("no LIBERTY/PATRIOT/LATUS binary record found: not a recording", path=path, line=None)
+        raise InputError(
+            "no LIBERTY/PATRIOT/LATUS binary record found: not a recording", path=path, line=None
+        )
     first = runs[0][0]
     dev = device or PREAMBLES.get(bytes(b[first : first + 2]), "unknown")
     if skipped:
         tot = sum(s[1] for s in skipped)
-        issues.append(Issue("garbage_bytes", tot, "skipped",
-                            f"{tot} bytes in {len(skipped)} places were not records (resynchronised on the preamble)",
-                            [s[0] for s in skipped[:20]], "byte"))
+        issues.append(
+            Issue(
+                "garbage_bytes",
+                tot,
+                "skipped",
+                f"{tot} bytes in {len(skipped)} places were not records (resynchronised on the preamble)",
+                [s[0] for s in skipped[:20]],
+                "byte",
+            )
+        )
     if truncated is not None:
-        issues.append(Issue("truncated_record", 1, "skipped", "the last record is truncated", [truncated], "byte"))
+        issues.append(
+            Issue("truncated_record", 1, "skipped", "the last record is truncated", [truncated], "byte")
+        )
 
     # group runs by record size; the dominant size must be understood, odd sizes that are not are garbage
     by_size: dict[int, int] = {}
@@ -282,8 +319,11 @@ def parse_binary(
                 raise InputError(f"unknown output item code {exc}", path=path, field="output_list") from None
             lists[L] = ol if ps == L else None
             if L == dominant and ps != L:
-                raise InputError(f"records carry {L} payload bytes but output list {list(ol)} has {ps}",
-                                 path=path, field="output_list")
+                raise InputError(
+                    f"records carry {L} payload bytes but output list {list(ol)} has {ps}",
+                    path=path,
+                    field="output_list",
+                )
             continue
         best, best_score = None, 0.0
         for ol in COMMON_OUTPUT_LISTS:
@@ -295,8 +335,11 @@ def parse_binary(
                 best, best_score = ol, sc
         if best is None or best_score < 0.9:
             if L == dominant:
-                raise InputError(f"cannot tell the output list of {L}-byte records (byte {start}); pass "
-                                 "output_list=", path=path, field="output_list")
+                raise InputError(
+                    f"cannot tell the output list of {L}-byte records (byte {start}); pass output_list=",
+                    path=path,
+                    field="output_list",
+                )
             best = None
         lists[L] = best
     decoded: list[tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = []
@@ -311,9 +354,16 @@ def parse_binary(
         decoded.append((rec, offs, ol))
     if odd:
         tot = sum(o[1] for o in odd)
-        issues.append(Issue("garbage_bytes", tot, "skipped",
-                            f"{tot} bytes in {len(odd)} places looked like records of an unknown size (skipped)",
-                            [o[0] for o in odd[:20]], "byte"))
+        issues.append(
+            Issue(
+                "garbage_bytes",
+                tot,
+                "skipped",
+                f"{tot} bytes in {len(odd)} places looked like records of an unknown size (skipped)",
+                [o[0] for o in odd[:20]],
+                "byte",
+            )
+        )
     if not decoded:
         raise InputError("no complete binary record found: not a recording", path=path)
 
@@ -323,8 +373,10 @@ def parse_binary(
 
 
 def _columns(decoded, issues: list[Issue], path, dev: str) -> RawFile:
-    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("station", "err", "pos", "q", "ms", "frame", "where", "bad")}
-    for rec, offs, ol in decoded:
+    cols: dict[str, list[np.ndarray]] = {
+        k: [] for k in ("station", "err", "pos", "q", "ms", "frame", "where", "bad")
+    }
+    for rec, offs, _ol in decoded:
         names = rec.dtype.names
         k = rec.shape[0]
         pos_name = "position" if "position" in names else "position_ext" if "position_ext" in names else None
@@ -332,7 +384,9 @@ def _columns(decoded, issues: list[Issue], path, dev: str) -> RawFile:
         if "quaternion" in names:
             q = orientation_to_quat("quaternion", rec["quaternion"].astype(np.float64))
         elif "euler" in names or "euler_ext" in names:
-            q = orientation_to_quat("euler", rec["euler" if "euler" in names else "euler_ext"].astype(np.float64))
+            q = orientation_to_quat(
+                "euler", rec["euler" if "euler" in names else "euler_ext"].astype(np.float64)
+            )
         elif "dcm" in names:
             q = orientation_to_quat("dcm", rec["dcm"].astype(np.float64))
         else:
@@ -346,8 +400,12 @@ def _columns(decoded, issues: list[Issue], path, dev: str) -> RawFile:
         cols["err"].append(rec["err"].astype(np.uint8))
         cols["pos"].append(pos)
         cols["q"].append(q)
-        cols["ms"].append(rec["timestamp_ms"].astype(np.float64) if "timestamp_ms" in names else np.full(k, np.nan))
-        cols["frame"].append(rec["frame"].astype(np.int64) if "frame" in names else np.full(k, -1, dtype=np.int64))
+        cols["ms"].append(
+            rec["timestamp_ms"].astype(np.float64) if "timestamp_ms" in names else np.full(k, np.nan)
+        )
+        cols["frame"].append(
+            rec["frame"].astype(np.int64) if "frame" in names else np.full(k, -1, dtype=np.int64)
+        )
         cols["where"].append(offs)
         cols["bad"].append(bad)
     station = np.concatenate(cols["station"])
@@ -359,9 +417,16 @@ def _columns(decoded, issues: list[Issue], path, dev: str) -> RawFile:
     where = np.concatenate(cols["where"])
     bad = np.concatenate(cols["bad"])
     if bad.any():
-        issues.append(Issue("bad_line", int(bad.sum()), "removed",
-                            f"{int(bad.sum())} records with broken end-of-record bytes removed",
-                            [int(w) for w in where[bad][:20]], "byte"))
+        issues.append(
+            Issue(
+                "bad_line",
+                int(bad.sum()),
+                "removed",
+                f"{int(bad.sum())} records with broken end-of-record bytes removed",
+                [int(w) for w in where[bad][:20]],
+                "byte",
+            )
+        )
     has_ms = bool(np.isfinite(ms).all())
     has_frame = bool((frame >= 0).all())
     streams = []
@@ -369,15 +434,23 @@ def _columns(decoded, issues: list[Issue], path, dev: str) -> RawFile:
         sel = (station == s) & ~bad
         if not sel.any():
             continue
-        streams.append(RawStream(
-            sensor=int(s),
-            position=pos[sel],
-            quaternion=q[sel],
-            error_code=err[sel],
-            where=where[sel],
-            frame=frame[sel] if has_frame else None,
-            device_ms=ms[sel] if has_ms else None,
-        ))
-    return RawFile(path=None if path is None else str(path), format="liberty-binary", device=dev,
-                   where_unit="byte", streams=streams, issues=issues,
-                   first_bad=None)
+        streams.append(
+            RawStream(
+                sensor=int(s),
+                position=pos[sel],
+                quaternion=q[sel],
+                error_code=err[sel],
+                where=where[sel],
+                frame=frame[sel] if has_frame else None,
+                device_ms=ms[sel] if has_ms else None,
+            )
+        )
+    return RawFile(
+        path=None if path is None else str(path),
+        format="liberty-binary",
+        device=dev,
+        where_unit="byte",
+        streams=streams,
+        issues=issues,
+        first_bad=None,
+    )

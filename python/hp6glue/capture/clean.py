@@ -24,7 +24,7 @@ from .model import (
 )
 from .raw import UNIT_SCALE, RawFile, RawStream
 
-__all__ = ["ReadOptions", "NOMINAL_RATES_HZ", "OUT_OF_MAP_CODES", "clean_file", "infer_units"]
+__all__ = ["NOMINAL_RATES_HZ", "OUT_OF_MAP_CODES", "ReadOptions", "clean_file", "infer_units"]
 
 #: Device sample rates per sensor a measured rate is snapped to (LIBERTY 240 Hz or half rate 120 Hz;
 #: PATRIOT 60 Hz; LATUS [U] 188 Hz). The first entry is used when a file has no timing at all.
@@ -169,14 +169,26 @@ def _recover_rate(
                 slope = np.polyfit(idx, ht, 1)[0]
                 if slope > 0:
                     measured.append(1.0 / slope)
-                    how = "the duplicate structure: distinct samples counted against host time (least squares)"
+                    how = (
+                        "the duplicate structure: distinct samples counted against host time (least squares)"
+                    )
     if not measured:
         return nominal[0], None, f"nominal {device} rate (the file has no usable timing)", basis
     r = float(np.median(measured))
     for cand in nominal:
         if abs(r - cand) / cand <= opts.snap_tolerance:
-            return cand, r, f"{how}: measured {r:.3f} Hz, snapped to the nominal {device} rate {cand:g} Hz", basis
-    return r, r, f"{how}: measured {r:.3f} Hz (no nominal {device} rate within {opts.snap_tolerance:.0%})", basis
+            return (
+                cand,
+                r,
+                f"{how}: measured {r:.3f} Hz, snapped to the nominal {device} rate {cand:g} Hz",
+                basis,
+            )
+    return (
+        r,
+        r,
+        f"{how}: measured {r:.3f} Hz (no nominal {device} rate within {opts.snap_tolerance:.0%})",
+        basis,
+    )
 
 
 def _frame_index(s: RawStream, k: NDArray[np.bool_], basis: str, rate: float, origin: float, opts, issues):
@@ -277,7 +289,9 @@ def _issue(issues: list[Issue], strict: bool, path, issue: Issue) -> None:
         line = issue.where[0] if issue.where else None
         where = f" (byte {line})" if (issue.where_unit == "byte" and line is not None) else ""
         raise InputError(
-            f"strict mode: {issue.message}{where}", path=path, line=line if issue.where_unit == "line" else None
+            f"strict mode: {issue.message}{where}",
+            path=path,
+            line=line if issue.where_unit == "line" else None,
         )
     issues.append(issue)
 
@@ -305,14 +319,36 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
         unit_q = finite & (np.abs(norm - 1.0) < 1e-2)
         bad_nan = ~np.isfinite(s.position).all(axis=1) | ~np.isfinite(s.quaternion).all(axis=1)
         if bad_nan.any():
-            _issue(iss, opts.strict, path, Issue("nan_row", int(bad_nan.sum()), "removed",
-                   f"{int(bad_nan.sum())} samples with NaN/unreadable values removed",
-                   _first(s.where, bad_nan), wu, s.sensor))
+            _issue(
+                iss,
+                opts.strict,
+                path,
+                Issue(
+                    "nan_row",
+                    int(bad_nan.sum()),
+                    "removed",
+                    f"{int(bad_nan.sum())} samples with NaN/unreadable values removed",
+                    _first(s.where, bad_nan),
+                    wu,
+                    s.sensor,
+                ),
+            )
         bad_q = finite & ~unit_q
         if bad_q.any():
-            _issue(iss, opts.strict, path, Issue("non_unit_quaternion", int(bad_q.sum()), "removed",
-                   f"{int(bad_q.sum())} samples with a non-unit orientation (|q| off by > 1%) removed",
-                   _first(s.where, bad_q), wu, s.sensor))
+            _issue(
+                iss,
+                opts.strict,
+                path,
+                Issue(
+                    "non_unit_quaternion",
+                    int(bad_q.sum()),
+                    "removed",
+                    f"{int(bad_q.sum())} samples with a non-unit orientation (|q| off by > 1%) removed",
+                    _first(s.where, bad_q),
+                    wu,
+                    s.sensor,
+                ),
+            )
         k = unit_q.copy()
         if s.frame is not None and k.any():
             # frame counters never go backwards in one recording: drop records that do
@@ -320,19 +356,47 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
             prev_max = np.maximum.accumulate(np.concatenate([[np.iinfo(np.int64).min], fr[:-1]]))
             back = k & (s.frame < prev_max)
             if back.any():
-                _issue(iss, opts.strict, path, Issue("time_backwards", int(back.sum()), "removed",
-                       f"{int(back.sum())} records with a frame count below an earlier one removed",
-                       _first(s.where, back), wu, s.sensor))
+                _issue(
+                    iss,
+                    opts.strict,
+                    path,
+                    Issue(
+                        "time_backwards",
+                        int(back.sum()),
+                        "removed",
+                        f"{int(back.sum())} records with a frame count below an earlier one removed",
+                        _first(s.where, back),
+                        wu,
+                        s.sensor,
+                    ),
+                )
                 k &= ~back
-        sub = RawStream(s.sensor, s.position[k], s.quaternion[k], s.error_code[k], s.where[k],
-                        None if s.frame is None else s.frame[k],
-                        None if s.device_ms is None else s.device_ms[k],
-                        None if s.host_time is None else s.host_time[k])
+        sub = RawStream(
+            s.sensor,
+            s.position[k],
+            s.quaternion[k],
+            s.error_code[k],
+            s.where[k],
+            None if s.frame is None else s.frame[k],
+            None if s.device_ms is None else s.device_ms[k],
+            None if s.host_time is None else s.host_time[k],
+        )
         rep_sub = _repeated(sub)
         if rep_sub.any():
-            _issue(iss, opts.strict, path, Issue("repeated_samples", int(rep_sub.sum()), "removed",
-                   f"{int(rep_sub.sum())} samples repeating the previous one exactly removed",
-                   _first(sub.where, rep_sub), wu, s.sensor))
+            _issue(
+                iss,
+                opts.strict,
+                path,
+                Issue(
+                    "repeated_samples",
+                    int(rep_sub.sum()),
+                    "removed",
+                    f"{int(rep_sub.sum())} samples repeating the previous one exactly removed",
+                    _first(sub.where, rep_sub),
+                    wu,
+                    s.sensor,
+                ),
+            )
         idx = np.flatnonzero(k)
         k[idx[rep_sub]] = False
         keep.append(k)
@@ -345,14 +409,34 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
         tiny = dt < 1e-3
         back = dt < 0
         if back.any():
-            _issue(file_issues, opts.strict, path, Issue("time_backwards", int(back.sum()), "noted",
-                   f"host time goes backwards {int(back.sum())} times (not used for timing)",
-                   _first(s0.where[1:], back), wu))
+            _issue(
+                file_issues,
+                opts.strict,
+                path,
+                Issue(
+                    "time_backwards",
+                    int(back.sum()),
+                    "noted",
+                    f"host time goes backwards {int(back.sum())} times (not used for timing)",
+                    _first(s0.where[1:], back),
+                    wu,
+                ),
+            )
         if tiny.mean() > 0.1:
-            _issue(file_issues, opts.strict, path, Issue("bursty_host_time", int(tiny.sum()), "repaired",
-                   f"host timestamps are written in bursts ({tiny.mean():.0%} of rows < 1 ms apart, "
-                   f"{int((dt > 0.02).sum())} pauses > 20 ms): replaced by the recovered sample clock",
-                   _first(s0.where[1:], tiny, 5), wu))
+            _issue(
+                file_issues,
+                opts.strict,
+                path,
+                Issue(
+                    "bursty_host_time",
+                    int(tiny.sum()),
+                    "repaired",
+                    f"host timestamps are written in bursts ({tiny.mean():.0%} of rows < 1 ms apart, "
+                    f"{int((dt > 0.02).sum())} pauses > 20 ms): replaced by the recovered sample clock",
+                    _first(s0.where[1:], tiny, 5),
+                    wu,
+                ),
+            )
 
     # 3. rate and common frame origin
     rate, measured, method, basis = _recover_rate(streams, keep, device, opts, path)
@@ -370,12 +454,22 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
     if opts.units is not None:
         from .raw import parse_units
 
-        units, units_method, units_reason = parse_units(opts.units, path=path), "declared", "declared (units option)"
+        units, units_method, units_reason = (
+            parse_units(opts.units, path=path),
+            "declared",
+            "declared (units option)",
+        )
     elif raw.declared_units is not None:
         units, units_method, units_reason = raw.declared_units, "declared", raw.declared_units_reason
     else:
-        dmax = max((float(np.linalg.norm(s.position[k], axis=1).max()) for s, k in zip(streams, keep, strict=True)
-                    if k.any()), default=0.0)
+        dmax = max(
+            (
+                float(np.linalg.norm(s.position[k], axis=1).max())
+                for s, k in zip(streams, keep, strict=True)
+                if k.any()
+            ),
+            default=0.0,
+        )
         try:
             units, units_reason = infer_units(dmax, device)
         except InputError as exc:
@@ -397,9 +491,20 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
         if (d <= 0).any():
             # device timestamps rounding onto the same frame: keep the first of each
             dup = np.concatenate([[False], d <= 0])
-            _issue(iss, opts.strict, path, Issue("repeated_samples", int(dup.sum()), "removed",
-                   f"{int(dup.sum())} samples falling on an already used frame removed",
-                   _first(where, dup), wu, s.sensor))
+            _issue(
+                iss,
+                opts.strict,
+                path,
+                Issue(
+                    "repeated_samples",
+                    int(dup.sum()),
+                    "removed",
+                    f"{int(dup.sum())} samples falling on an already used frame removed",
+                    _first(where, dup),
+                    wu,
+                    s.sensor,
+                ),
+            )
             sel = ~dup
             frame, pos, where, err, flags = frame[sel], pos[sel], where[sel], err[sel], flags[sel]
             kk = np.flatnonzero(k)[sel]
@@ -410,10 +515,21 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
         if gap.any():
             missing = int((d[d > 1] - 1).sum())
             flags[gap] |= FLAG_GAP_BEFORE
-            _issue(iss, opts.strict, path, Issue("gap", int(gap.sum()), "flagged",
-                   f"{int(gap.sum())} dropouts, {missing} samples missing ({missing / rate:.3f} s); "
-                   "the sample after each gap is flagged gap_before",
-                   _first(where, gap), wu, s.sensor))
+            _issue(
+                iss,
+                opts.strict,
+                path,
+                Issue(
+                    "gap",
+                    int(gap.sum()),
+                    "flagged",
+                    f"{int(gap.sum())} dropouts, {missing} samples missing ({missing / rate:.3f} s); "
+                    "the sample after each gap is flagged gap_before",
+                    _first(where, gap),
+                    wu,
+                    s.sensor,
+                ),
+            )
         # hemisphere flips
         mirrored, transient, starts = _flips(pos, scale, opts)
         if starts:
@@ -425,52 +541,95 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
                 after = np.flatnonzero(transient) + 1
                 after = after[after < flags.size]
                 flags[after] |= FLAG_GAP_BEFORE
-            _issue(iss, opts.strict, path, Issue("hemisphere_flip", len(starts),
-                   "repaired" if opts.repair_flips else "flagged",
-                   f"{len(starts)} hemisphere flips: {int(mirrored.sum())} samples with x, y, z mirrored"
-                   f"{' negated back' if opts.repair_flips else ''} (the first sample's hemisphere is trusted), "
-                   f"{nt} filter-transient samples between the sides removed",
-                   [int(w) for w in where[starts][:20]], wu, s.sensor))
+            _issue(
+                iss,
+                opts.strict,
+                path,
+                Issue(
+                    "hemisphere_flip",
+                    len(starts),
+                    "repaired" if opts.repair_flips else "flagged",
+                    f"{len(starts)} hemisphere flips: {int(mirrored.sum())} samples with x, y, z mirrored"
+                    f"{' negated back' if opts.repair_flips else ''} (the first sample's hemisphere is trusted), "
+                    f"{nt} filter-transient samples between the sides removed",
+                    [int(w) for w in where[starts][:20]],
+                    wu,
+                    s.sensor,
+                ),
+            )
             sel = ~transient
-            frame, pos, where, err, flags, kk = frame[sel], pos[sel], where[sel], err[sel], flags[sel], kk[sel]
+            frame, pos, where, err, flags, kk = (
+                frame[sel],
+                pos[sel],
+                where[sel],
+                err[sel],
+                flags[sel],
+                kk[sel],
+            )
         # error bytes
-        oom = np.isin(err, np.asarray(opts.out_of_map_codes, dtype=np.uint8))
+        oom = np.zeros(err.shape, dtype=bool)
+        for code in opts.out_of_map_codes:
+            oom |= err == code
         other = (err != 0) & ~oom
         if oom.any():
             flags[oom] |= FLAG_OUT_OF_MAP
-            _issue(iss, opts.strict, path, Issue("out_of_map", int(oom.sum()), "flagged",
-                   f"{int(oom.sum())} samples reported out of map (kept, flagged out_of_map)",
-                   _first(where, oom), wu, s.sensor))
+            _issue(
+                iss,
+                opts.strict,
+                path,
+                Issue(
+                    "out_of_map",
+                    int(oom.sum()),
+                    "flagged",
+                    f"{int(oom.sum())} samples reported out of map (kept, flagged out_of_map)",
+                    _first(where, oom),
+                    wu,
+                    s.sensor,
+                ),
+            )
         if other.any():
             flags[other] |= FLAG_DEVICE_ERROR
             codes = sorted({int(c) for c in np.unique(err[other])})
-            _issue(iss, opts.strict, path, Issue("device_error", int(other.sum()), "flagged",
-                   f"{int(other.sum())} samples with device error bytes {codes} (kept, flagged device_error)",
-                   _first(where, other), wu, s.sensor))
+            _issue(
+                iss,
+                opts.strict,
+                path,
+                Issue(
+                    "device_error",
+                    int(other.sum()),
+                    "flagged",
+                    f"{int(other.sum())} samples with device error bytes {codes} (kept, flagged device_error)",
+                    _first(where, other),
+                    wu,
+                    s.sensor,
+                ),
+            )
         q = frames.quat_continuous(s.quaternion[kk])
         if q[0, 0] < 0:
             q = -q
-        demos.append(Demonstration(
-            sensor=int(s.sensor),
-            t=frame.astype(np.float64) / rate,
-            position=pos * scale,
-            quaternion=q,
-            flags=flags,
-            frame=frame,
-            rate_hz=rate,
-            rate_method=method,
-            rate_measured_hz=measured,
-            units=units,
-            units_method=units_method,
-            units_reason=units_reason,
-            error_code=err.astype(np.uint8),
-            host_time=None if s.host_time is None else s.host_time[kk],
-            line=where.astype(np.int64),
-            issues=file_issues + iss,
-            path=path,
-            format=raw.format,
-            device=device,
-        ))
+        demos.append(
+            Demonstration(
+                sensor=int(s.sensor),
+                t=frame.astype(np.float64) / rate,
+                position=pos * scale,
+                quaternion=q,
+                flags=flags,
+                frame=frame,
+                rate_hz=rate,
+                rate_method=method,
+                rate_measured_hz=measured,
+                units=units,
+                units_method=units_method,
+                units_reason=units_reason,
+                error_code=err.astype(np.uint8),
+                host_time=None if s.host_time is None else s.host_time[kk],
+                line=where.astype(np.int64),
+                issues=file_issues + iss,
+                path=path,
+                format=raw.format,
+                device=device,
+            )
+        )
     if not demos:
         raise InputError("no usable tracker samples: not a recording", path=path, line=raw.first_bad)
     return demos

@@ -14,7 +14,7 @@ position column ending in ``_in``, ``_cm``, ``_mm`` or ``_m`` (or ``[cm]``...) a
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,7 +23,7 @@ from ..errors import InputError
 from .model import Issue
 from .raw import RawFile, RawStream, orientation_to_quat, parse_numeric_lines, parse_units
 
-__all__ = ["SensorColumns", "ColumnMap", "parse_csv", "detect_layout"]
+__all__ = ["ColumnMap", "SensorColumns", "detect_layout", "parse_csv"]
 
 Col = str | int
 
@@ -83,14 +83,22 @@ class ColumnMap:
         try:
             sensors = {}
             for k, v in dict(d["sensors"]).items():
-                sensors[int(k)] = v if isinstance(v, SensorColumns) else SensorColumns(
-                    position=tuple(v["position"]),
-                    quaternion=None if v.get("quaternion") is None else tuple(v["quaternion"]),
-                    euler=None if v.get("euler") is None else tuple(v["euler"]),
-                    dcm=None if v.get("dcm") is None else tuple(v["dcm"]),
-                    error=v.get("error"),
+                sensors[int(k)] = (
+                    v
+                    if isinstance(v, SensorColumns)
+                    else SensorColumns(
+                        position=tuple(v["position"]),
+                        quaternion=None if v.get("quaternion") is None else tuple(v["quaternion"]),
+                        euler=None if v.get("euler") is None else tuple(v["euler"]),
+                        dcm=None if v.get("dcm") is None else tuple(v["dcm"]),
+                        error=v.get("error"),
+                    )
                 )
-            extra = {k: d[k] for k in ("time", "time_scale", "time_is_device", "frame", "sensor", "units") if k in d}
+            extra = {
+                k: d[k]
+                for k in ("time", "time_scale", "time_is_device", "frame", "sensor", "units")
+                if k in d
+            }
             return cls(sensors=sensors, **extra)
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"bad column map: {exc}", field="column_map") from None
@@ -129,8 +137,13 @@ def detect_layout(header: list[str]) -> ColumnMap | None:
         time = next((header[i] for i, h in enumerate(low) if h.startswith("timestamp")), None)
         frame = next((header[i] for i, h in enumerate(low) if h == "sample"), None)
         return ColumnMap(
-            sensors={0: sc}, time=time, time_scale=0.001, time_is_device=True, frame=frame,
-            sensor=header[low.index("sensor")], layout="csv-fieldtrip",
+            sensors={0: sc},
+            time=time,
+            time_scale=0.001,
+            time_is_device=True,
+            frame=frame,
+            sensor=header[low.index("sensor")],
+            layout="csv-fieldtrip",
         )
     ids = sorted({int(m.group(1)) for h in low if (m := re.fullmatch(r"loc(\d+)_x", h))})
     if ids and all(f"w{i}" in low for i in ids):
@@ -141,10 +154,13 @@ def detect_layout(header: list[str]) -> ColumnMap | None:
                 return None
             h = [header[low.index(n)] for n in need]
             err = f"err{i}" if f"err{i}" in low else None
-            sensors[i] = SensorColumns(position=tuple(h[:3]), quaternion=tuple(h[3:]),
-                                       error=header[low.index(err)] if err else None)
+            sensors[i] = SensorColumns(
+                position=tuple(h[:3]), quaternion=tuple(h[3:]), error=header[low.index(err)] if err else None
+            )
         time = next((header[i] for i, h in enumerate(low) if h == "time"), None)
-        return ColumnMap(sensors=sensors, time=time, time_scale=1.0, time_is_device=False, layout="csv-corpus")
+        return ColumnMap(
+            sensors=sensors, time=time, time_scale=1.0, time_is_device=False, layout="csv-corpus"
+        )
     return None
 
 
@@ -152,7 +168,9 @@ def _index(header: list[str], col: Col, path, line: int) -> int:
     if isinstance(col, (int, np.integer)) and not isinstance(col, bool):
         if 0 <= int(col) < len(header):
             return int(col)
-        raise InputError(f"column index {col} out of range (the header has {len(header)})", path=path, line=line)
+        raise InputError(
+            f"column index {col} out of range (the header has {len(header)})", path=path, line=line
+        )
     low = [h.lower() for h in header]
     name = str(col).strip().lower()
     if name in low:
@@ -160,7 +178,9 @@ def _index(header: list[str], col: Col, path, line: int) -> int:
     raise InputError(f"column {col!r} not in the header", path=path, line=line, field=str(col))
 
 
-def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = None, device: str = "unknown") -> RawFile:
+def parse_csv(
+    text: str, *, path=None, column_map: ColumnMap | dict | None = None, device: str = "unknown"
+) -> RawFile:
     """Decode a CSV recording (see the module docstring for the layouts).
 
     Returns
@@ -187,7 +207,9 @@ def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = Non
         cmap = detect_layout(header)
         if cmap is None:
             raise InputError(
-                "unknown CSV layout (not FieldTrip, not the corpus layout): pass column_map=", path=path, line=h + 1
+                "unknown CSV layout (not FieldTrip, not the corpus layout): pass column_map=",
+                path=path,
+                line=h + 1,
             )
     else:
         cmap = column_map if isinstance(column_map, ColumnMap) else ColumnMap.from_dict(column_map)
@@ -203,27 +225,38 @@ def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = Non
     sensor_cols: dict[int, dict[str, list[int]]] = {}
     for sid, sc in cmap.sensors.items():
         d: dict[str, list[int]] = {"position": [_index(header, c, path, hl) for c in sc.position]}
-        forms = [(k, v) for k, v in (("quaternion", sc.quaternion), ("euler", sc.euler), ("dcm", sc.dcm)) if v]
+        forms = [
+            (k, v) for k, v in (("quaternion", sc.quaternion), ("euler", sc.euler), ("dcm", sc.dcm)) if v
+        ]
         if len(forms) != 1:
-            raise InputError(f"sensor {sid}: give exactly one of quaternion, euler, dcm columns", path=path,
-                             field="column_map")
+            raise InputError(
+                f"sensor {sid}: give exactly one of quaternion, euler, dcm columns",
+                path=path,
+                field="column_map",
+            )
         kind, cols = forms[0]
         want = {"quaternion": 4, "euler": 3, "dcm": 9}[kind]
         if len(cols) != want or len(sc.position) != 3:
-            raise InputError(f"sensor {sid}: {kind} needs {want} columns and position 3", path=path,
-                             field="column_map")
+            raise InputError(
+                f"sensor {sid}: {kind} needs {want} columns and position 3", path=path, field="column_map"
+            )
         d[kind] = [_index(header, c, path, hl) for c in cols]
         if sc.error is not None:
             d["error"] = [_index(header, sc.error, path, hl)]
         sensor_cols[sid] = d
-    used = sorted({i for v in need.values() for i in [v]} | {i for d in sensor_cols.values() for v in d.values()
-                                                           for i in v})
+    used = sorted(
+        {i for v in need.values() for i in [v]}
+        | {i for d in sensor_cols.values() for v in d.values() for i in v}
+    )
     # units
     units, reason = None, ""
     if cmap.units is not None:
         units, reason = parse_units(cmap.units, path=path, field="column_map.units"), "declared (column map)"
     elif "units" in meta:
-        units, reason = parse_units(meta["units"], path=path, field="# units"), "declared (file comment '# units')"
+        units, reason = (
+            parse_units(meta["units"], path=path, field="# units"),
+            "declared (file comment '# units')",
+        )
     else:
         first_sensor = next(iter(sensor_cols.values()))
         m = _UNIT_SUFFIX.search(header[first_sensor["position"][0]])
@@ -239,10 +272,14 @@ def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = Non
     dev = meta.get("device", device).upper() if "device" in meta else device
 
     data_lines = lines[h + 1 :]
-    keep_idx = [i for i, ln in enumerate(data_lines) if ln.strip()]
-    if len(keep_idx) != len(data_lines):
+    while data_lines and not data_lines[-1].strip():
+        data_lines.pop()
+    if "" in data_lines:  # blank lines inside the data are skipped silently (as CSV readers do)
+        keep_idx = [i for i, ln in enumerate(data_lines) if ln]
         data_lines = [data_lines[i] for i in keep_idx]
-    line_no = np.asarray(keep_idx, dtype=np.int64) + h + 2
+        line_no = np.asarray(keep_idx, dtype=np.int64) + h + 2
+    else:
+        line_no = np.arange(len(data_lines), dtype=np.int64) + h + 2
     if not data_lines:
         raise InputError("header but no data rows: not a recording", path=path, line=h + 1)
     ncols = len(header)
@@ -251,12 +288,22 @@ def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = Non
     issues: list[Issue] = []
     bad = ~ok
     if ok.sum() == 0 or ok.sum() < 0.5 * ok.size:
-        raise InputError(f"not a recording: most rows are not {ncols} numbers", path=path,
-                         line=int(line_no[np.flatnonzero(bad)[0]]))
+        raise InputError(
+            f"not a recording: most rows are not {ncols} numbers",
+            path=path,
+            line=int(line_no[np.flatnonzero(bad)[0]]),
+        )
     if bad.any():
-        issues.append(Issue("bad_line", int(bad.sum()), "skipped",
-                            f"{int(bad.sum())} lines are not {ncols} numeric fields (truncated or garbled)",
-                            [int(w) for w in line_no[bad][:20]], "line"))
+        issues.append(
+            Issue(
+                "bad_line",
+                int(bad.sum()),
+                "skipped",
+                f"{int(bad.sum())} lines are not {ncols} numeric fields (truncated or garbled)",
+                [int(w) for w in line_no[bad][:20]],
+                "line",
+            )
+        )
     lno = line_no[ok]
     col = {c: j for j, c in enumerate(used)} if not full else {c: c for c in range(ncols)}
 
@@ -274,9 +321,16 @@ def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = Non
         v = vals[:, value_cols]
         same = np.all(v[1:] == v[:-1], axis=1)
         if same.any():
-            issues.append(Issue("duplicate_rows", int(same.sum()), "removed",
-                                f"{int(same.sum())} rows repeat the previous row exactly (except time)",
-                                [int(w) for w in lno[1:][same][:20]], "line"))
+            issues.append(
+                Issue(
+                    "duplicate_rows",
+                    int(same.sum()),
+                    "removed",
+                    f"{int(same.sum())} rows repeat the previous row exactly (except time)",
+                    [int(w) for w in lno[1:][same][:20]],
+                    "line",
+                )
+            )
     streams: list[RawStream] = []
 
     def make(sid: int, rows: np.ndarray | slice, d: dict[str, list[int]]) -> RawStream:
@@ -294,7 +348,12 @@ def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = Non
             pos[fi < 0] = np.nan
         tt = None if t is None else t[rows]
         return RawStream(
-            sensor=sid, position=pos, quaternion=q, error_code=err, where=lno[rows], frame=fi,
+            sensor=sid,
+            position=pos,
+            quaternion=q,
+            error_code=err,
+            where=lno[rows],
+            frame=fi,
             device_ms=(tt * 1000.0) if (tt is not None and cmap.time_is_device) else None,
             host_time=tt if (tt is not None and not cmap.time_is_device) else None,
         )
@@ -304,9 +363,16 @@ def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = Non
         sv = get([need["sensor"]])[:, 0]
         sgood = np.isfinite(sv) & (sv >= 0) & (sv < 1e6) & (sv == np.round(sv))
         if (~sgood).any():
-            issues.append(Issue("bad_line", int((~sgood).sum()), "skipped",
-                                f"{int((~sgood).sum())} rows have no integer sensor number",
-                                [int(w) for w in lno[~sgood][:20]], "line"))
+            issues.append(
+                Issue(
+                    "bad_line",
+                    int((~sgood).sum()),
+                    "skipped",
+                    f"{int((~sgood).sum())} rows have no integer sensor number",
+                    [int(w) for w in lno[~sgood][:20]],
+                    "line",
+                )
+            )
         sid_all = np.where(sgood, sv, -1).astype(np.int64)
         for sid in np.unique(sid_all[sgood]):
             streams.append(make(int(sid), np.flatnonzero(sid_all == sid), d))
@@ -315,6 +381,15 @@ def parse_csv(text: str, *, path=None, column_map: ColumnMap | dict | None = Non
             streams.append(make(sid, slice(None), d))
     if t is not None and cmap.time_is_device:
         pass
-    return RawFile(path=None if path is None else str(path), format=cmap.layout, device=dev, where_unit="line",
-                   streams=streams, issues=issues, declared_units=units, declared_units_reason=reason,
-                   declared_rate_hz=rate, first_bad=int(line_no[bad][0]) if bad.any() else None)
+    return RawFile(
+        path=None if path is None else str(path),
+        format=cmap.layout,
+        device=dev,
+        where_unit="line",
+        streams=streams,
+        issues=issues,
+        declared_units=units,
+        declared_units_reason=reason,
+        declared_rate_hz=rate,
+        first_bad=int(line_no[bad][0]) if bad.any() else None,
+    )

@@ -14,13 +14,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    "FLAG_GAP_BEFORE",
-    "FLAG_FLIP_REPAIRED",
-    "FLAG_OUT_OF_MAP",
     "FLAG_DEVICE_ERROR",
+    "FLAG_FLIP_REPAIRED",
+    "FLAG_GAP_BEFORE",
     "FLAG_NAMES",
-    "Issue",
+    "FLAG_OUT_OF_MAP",
     "Demonstration",
+    "Issue",
 ]
 
 # Per-sample quality flags (bit mask, ``Demonstration.flags``).
@@ -205,7 +205,9 @@ class Demonstration:
             "missing_samples": int(gaps[gaps > 0].sum()),
             "duplicates_removed": self.issue_count("repeated_samples"),
             "flips_repaired": self.issue_count("hemisphere_flip"),
-            "flagged_samples": {name: int(((self.flags & bit) != 0).sum()) for bit, name in FLAG_NAMES.items()},
+            "flagged_samples": {
+                name: int(((self.flags & bit) != 0).sum()) for bit, name in FLAG_NAMES.items()
+            },
             "position_min_m": self.position.min(axis=0).tolist() if self.n else None,
             "position_max_m": self.position.max(axis=0).tolist() if self.n else None,
             "max_rotation_from_first_deg": angle,

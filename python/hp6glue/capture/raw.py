@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from ..errors import InputError
 from .model import Issue
 
-__all__ = ["RawStream", "RawFile", "orientation_to_quat", "parse_numeric_lines", "parse_units", "UNIT_SCALE"]
+__all__ = ["UNIT_SCALE", "RawFile", "RawStream", "orientation_to_quat", "parse_numeric_lines", "parse_units"]
 
 #: metres per file unit
 UNIT_SCALE = {"in": 0.0254, "cm": 0.01, "mm": 0.001, "m": 1.0}

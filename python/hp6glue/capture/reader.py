@@ -15,7 +15,7 @@ from .csvfmt import parse_csv
 from .model import Demonstration
 from .raw import RawFile
 
-__all__ = ["read_recording", "read_bytes", "decode"]
+__all__ = ["decode", "read_bytes", "read_recording"]
 
 _FORMATS = ("binary", "ascii", "csv")
 
@@ -41,11 +41,14 @@ def decode(data: bytes, opts: ReadOptions, path: str | None = None) -> RawFile:
     if fmt is None:
         head = data[:4096]
         text_like = all(c in (9, 10, 13) or 32 <= c < 127 or c >= 128 for c in head[:512])
-        fmt = "binary" if (any(p in head for p in PREAMBLES) and looks_binary(head) and not text_like) else None
+        fmt = (
+            "binary" if (any(p in head for p in PREAMBLES) and looks_binary(head) and not text_like) else None
+        )
         if fmt is None:
             if not text_like and b"\x00" in head:
-                raise InputError("binary content without LIBERTY/PATRIOT/LATUS records: not a recording", path=path,
-                                 line=1)
+                raise InputError(
+                    "binary content without LIBERTY/PATRIOT/LATUS records: not a recording", path=path, line=1
+                )
     if fmt == "binary":
         return parse_binary(data, path=path, output_list=opts.output_list, device=opts.device)
     text = data.decode("utf-8", errors="replace")
@@ -58,8 +61,13 @@ def decode(data: bytes, opts: ReadOptions, path: str | None = None) -> RawFile:
         skip = 0
         while skip < len(lines) and lines[skip].lstrip().startswith("#"):
             skip += 1
-        return parse_ascii("".join(lines[skip:]), path=path, output_list=opts.output_list, first_line=skip + 1,
-                           device=opts.device or "LIBERTY")
+        return parse_ascii(
+            "".join(lines[skip:]),
+            path=path,
+            output_list=opts.output_list,
+            first_line=skip + 1,
+            device=opts.device or "LIBERTY",
+        )
     return parse_csv(text, path=path, column_map=opts.column_map, device=opts.device or "unknown")
 
 

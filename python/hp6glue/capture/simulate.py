@@ -28,20 +28,27 @@ from numpy.typing import ArrayLike, NDArray
 from .. import frames
 from ..errors import InputError
 from ..io import atomic_write
-from .writers import TrackerFrames, bursty_host_time, write_ascii, write_binary, write_corpus_csv, write_fieldtrip_csv
+from .writers import (
+    TrackerFrames,
+    bursty_host_time,
+    write_ascii,
+    write_binary,
+    write_corpus_csv,
+    write_fieldtrip_csv,
+)
 
 __all__ = [
+    "FORMATS",
+    "GroundTruth",
+    "SimulatedRecording",
     "SkillModel",
     "TrackerModel",
-    "SimulatedRecording",
-    "GroundTruth",
-    "simulate_demonstration",
-    "simulate_pivot",
+    "default_T_marker_tip",
+    "default_T_source_work",
     "load_ground_truth",
     "rounded_rectangle",
-    "default_T_source_work",
-    "default_T_marker_tip",
-    "FORMATS",
+    "simulate_demonstration",
+    "simulate_pivot",
 ]
 
 #: format name -> file suffix written by :meth:`SimulatedRecording.write`
@@ -127,8 +134,15 @@ class TrackerModel:
     @classmethod
     def ideal(cls) -> TrackerModel:
         """A perfect tracker: no error, no dirt."""
-        return cls(z_error_max=0.0, xy_bias=(0.0, 0.0), position_noise=0.0, orientation_noise=0.0,
-                   orientation_drift=0.0, dropout_rate=0.0, repeat_fraction=0.0)
+        return cls(
+            z_error_max=0.0,
+            xy_bias=(0.0, 0.0),
+            position_noise=0.0,
+            orientation_noise=0.0,
+            orientation_drift=0.0,
+            dropout_rate=0.0,
+            repeat_fraction=0.0,
+        )
 
 
 def default_T_source_work() -> NDArray[np.float64]:
@@ -143,8 +157,14 @@ def default_T_marker_tip() -> NDArray[np.float64]:
     return frames.make_transform(frames.polhemus_to_matrix([30.0, -20.0, 90.0]), [0.02, -0.01, 0.16])
 
 
-def rounded_rectangle(width: float = 0.4, height: float = 0.25, radius: float = 0.04, *, spacing: float = 0.002,
-                      sag: float = 0.01) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def rounded_rectangle(
+    width: float = 0.4,
+    height: float = 0.25,
+    radius: float = 0.04,
+    *,
+    spacing: float = 0.002,
+    sag: float = 0.01,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A closed rounded rectangle on a gently curved (cylindrical) surface, for tests and examples.
 
     Parameters
@@ -194,8 +214,15 @@ def rounded_rectangle(width: float = 0.4, height: float = 0.25, radius: float = 
     return np.column_stack([x, y, z]), n
 
 
-def _smooth_noise(rng: np.random.Generator, t: NDArray[np.float64], amp: float, fmin: float, fmax: float,
-                  dims: int, k: int = 6) -> NDArray[np.float64]:
+def _smooth_noise(
+    rng: np.random.Generator,
+    t: NDArray[np.float64],
+    amp: float,
+    fmin: float,
+    fmax: float,
+    dims: int,
+    k: int = 6,
+) -> NDArray[np.float64]:
     """Band-limited noise: sums of ``k`` sinusoids per dimension, RMS ``amp``; shape (len(t), dims)."""
     out = np.zeros((t.size, dims))
     if amp == 0.0:
@@ -218,7 +245,11 @@ def _gauss_smooth(v: NDArray[np.float64], sigma_samples: float, closed: bool) ->
     vv = v if v.ndim == 2 else v[:, None]
     n = vv.shape[0]
     if closed:
-        pad = np.concatenate([vv[-half:], vv, vv[:half]]) if half < n else np.tile(vv, (3, 1))[n - half : 2 * n + half]
+        pad = (
+            np.concatenate([vv[-half:], vv, vv[:half]])
+            if half < n
+            else np.tile(vv, (3, 1))[n - half : 2 * n + half]
+        )
     else:
         pad = np.concatenate([np.repeat(vv[:1], half, 0), vv, np.repeat(vv[-1:], half, 0)])
     out = np.column_stack([np.convolve(pad[:, d], kern, mode="valid") for d in range(vv.shape[1])])
@@ -275,8 +306,14 @@ class SimulatedRecording:
     def reported_frame(self) -> NDArray[np.int64]:
         return self.reported.frame
 
-    def write(self, directory: str | os.PathLike[str], formats: Sequence[str] = ("csv", "bin"), *,
-              stem: str = "demo", units: dict[str, str] | None = None) -> dict[str, Path]:
+    def write(
+        self,
+        directory: str | os.PathLike[str],
+        formats: Sequence[str] = ("csv", "bin"),
+        *,
+        stem: str = "demo",
+        units: dict[str, str] | None = None,
+    ) -> dict[str, Path]:
         """Write the recording in each format and the ground truth.
 
         Parameters
@@ -315,13 +352,34 @@ class SimulatedRecording:
             out[fmt] = p
         npz = d / f"{stem}.truth.npz"
         js = d / f"{stem}.truth.json"
-        arrays = {k: getattr(self, k) for k in ("t", "tip_position", "path_position", "gun_quaternion", "tcp_speed",
-                                                "s", "bead_on", "phase", "travel_angle", "work_angle", "spin",
-                                                "marker_position", "marker_quaternion", "mirrored")}
-        arrays.update(reported_frame=self.reported.frame, reported_position=self.reported.position,
-                      reported_quaternion=self.reported.quaternion, reported_error_code=self.reported.error_code,
-                      reported_repeat=self.reported.repeat, T_source_work=self.T_source_work,
-                      T_marker_tip=self.T_marker_tip)
+        arrays = {
+            k: getattr(self, k)
+            for k in (
+                "t",
+                "tip_position",
+                "path_position",
+                "gun_quaternion",
+                "tcp_speed",
+                "s",
+                "bead_on",
+                "phase",
+                "travel_angle",
+                "work_angle",
+                "spin",
+                "marker_position",
+                "marker_quaternion",
+                "mirrored",
+            )
+        }
+        arrays.update(
+            reported_frame=self.reported.frame,
+            reported_position=self.reported.position,
+            reported_quaternion=self.reported.quaternion,
+            reported_error_code=self.reported.error_code,
+            reported_repeat=self.reported.repeat,
+            T_source_work=self.T_source_work,
+            T_marker_tip=self.T_marker_tip,
+        )
         with atomic_write(npz, "wb") as f:
             np.savez_compressed(f, **arrays)
         meta = {
@@ -334,7 +392,10 @@ class SimulatedRecording:
             "T_source_work": self.T_source_work.tolist(),
             "T_marker_tip": self.T_marker_tip.tolist(),
             "skill": dataclasses.asdict(self.skill),
-            "tracker": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self.tracker).items()},
+            "tracker": {
+                k: (list(v) if isinstance(v, tuple) else v)
+                for k, v in dataclasses.asdict(self.tracker).items()
+            },
             "dirt": {
                 "dropped_frames": int(self.t.size - self.reported.frame.size),
                 "repeated_frames": int(self.reported.repeat.sum()),
@@ -344,8 +405,9 @@ class SimulatedRecording:
             "files": {k: v.name for k, v in out.items()},
             "truth_npz": npz.name,
         }
-        meta["tracker"]["out_of_map_distance"] = (None if not np.isfinite(self.tracker.out_of_map_distance)
-                                                  else self.tracker.out_of_map_distance)
+        meta["tracker"]["out_of_map_distance"] = (
+            None if not np.isfinite(self.tracker.out_of_map_distance) else self.tracker.out_of_map_distance
+        )
         with atomic_write(js, "w", encoding="utf-8") as f:
             json.dump(meta, f, indent=2)
         out["truth_npz"], out["truth_json"] = npz, js
@@ -562,8 +624,11 @@ def simulate_demonstration(
         mp[k] = tp[k] + e
         rv = rng.normal(0.0, 1.0, (F, 3)) * tr.orientation_noise
         rv += _smooth_noise(rng, t, tr.orientation_drift, 1 / 30, 1 / 5, 3)
-        mq[k] = frames.quat_multiply(frames.rotvec_to_quat(rv), tq[k]) if (tr.orientation_noise or
-                                                                           tr.orientation_drift) else tq[k]
+        mq[k] = (
+            frames.quat_multiply(frames.rotvec_to_quat(rv), tq[k])
+            if (tr.orientation_noise or tr.orientation_drift)
+            else tq[k]
+        )
         err[k, d > tr.out_of_map_distance] = ord("u")
     mirrored = np.zeros((S, F), dtype=bool)
     if tr.hemisphere is not None:
@@ -579,13 +644,41 @@ def simulate_demonstration(
     repeat = (rng.random(F) < tr.repeat_fraction).astype(np.int64)
     kf = np.flatnonzero(keep)
     host = bursty_host_time(t[kf], start=host_time_start, seed=seed)
-    rep = TrackerFrames(frame=kf.astype(np.int64), sensors=sensors, position=mp[:, kf], quaternion=mq[:, kf],
-                        error_code=err[:, kf], repeat=repeat[kf], rate_hz=float(rate_hz), host_time=host)
+    rep = TrackerFrames(
+        frame=kf.astype(np.int64),
+        sensors=sensors,
+        position=mp[:, kf],
+        quaternion=mq[:, kf],
+        error_code=err[:, kf],
+        repeat=repeat[kf],
+        rate_hz=float(rate_hz),
+        host_time=host,
+    )
     return SimulatedRecording(
-        rate_hz=float(rate_hz), t=t, tip_position=tip, path_position=X, gun_quaternion=q_WT, tcp_speed=speed, s=s,
-        bead_on=bead_on, phase=phase, travel_angle=travel, work_angle=work, spin=spin, marker_position=tp,
-        marker_quaternion=tq, reported=rep, mirrored=mirrored[:, kf], T_source_work=T_SW, T_marker_tip=T_MT,
-        skill=sk, tracker=tr, sensors=sensors, seed=int(seed), path_length=L, closed=bool(closed),
+        rate_hz=float(rate_hz),
+        t=t,
+        tip_position=tip,
+        path_position=X,
+        gun_quaternion=q_WT,
+        tcp_speed=speed,
+        s=s,
+        bead_on=bead_on,
+        phase=phase,
+        travel_angle=travel,
+        work_angle=work,
+        spin=spin,
+        marker_position=tp,
+        marker_quaternion=tq,
+        reported=rep,
+        mirrored=mirrored[:, kf],
+        T_source_work=T_SW,
+        T_marker_tip=T_MT,
+        skill=sk,
+        tracker=tr,
+        sensors=sensors,
+        seed=int(seed),
+        path_length=L,
+        closed=bool(closed),
     )
 
 
@@ -623,13 +716,21 @@ def simulate_pivot(
     T_ST[:, 3, 3] = 1
     T_SM = frames.compose(T_ST, frames.invert(T_MT))
     p = T_SM[:, :3, 3] + rng.normal(0, position_noise, (n, 3))
-    q = frames.quat_multiply(frames.rotvec_to_quat(rng.normal(0, orientation_noise, (n, 3))),
-                             frames.matrix_to_quat(T_SM[:, :3, :3]))
+    q = frames.quat_multiply(
+        frames.rotvec_to_quat(rng.normal(0, orientation_noise, (n, 3))),
+        frames.matrix_to_quat(T_SM[:, :3, :3]),
+    )
     out = rng.random(n) < outlier_fraction
     if out.any():
         dirs = rng.normal(size=(int(out.sum()), 3))
         dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
         p[out] += dirs * rng.uniform(0.02, 0.05, (int(out.sum()), 1))
-    return TrackerFrames(frame=np.arange(n, dtype=np.int64), sensors=(1,), position=p[None], quaternion=q[None],
-                         error_code=np.zeros((1, n), dtype=np.uint8), repeat=np.zeros(n, dtype=np.int64),
-                         rate_hz=float(rate_hz))
+    return TrackerFrames(
+        frame=np.arange(n, dtype=np.int64),
+        sensors=(1,),
+        position=p[None],
+        quaternion=q[None],
+        error_code=np.zeros((1, n), dtype=np.uint8),
+        repeat=np.zeros(n, dtype=np.int64),
+        rate_hz=float(rate_hz),
+    )

@@ -23,11 +23,11 @@ from .raw import UNIT_SCALE
 
 __all__ = [
     "TrackerFrames",
-    "write_binary",
-    "write_ascii",
-    "write_fieldtrip_csv",
-    "write_corpus_csv",
     "bursty_host_time",
+    "write_ascii",
+    "write_binary",
+    "write_corpus_csv",
+    "write_fieldtrip_csv",
 ]
 
 
@@ -71,8 +71,14 @@ def _rows(tf: TrackerFrames) -> NDArray[np.int64]:
     return np.repeat(np.arange(tf.frame.size), 1 + tf.repeat)
 
 
-def bursty_host_time(t: NDArray[np.float64], *, period: float = 1 / 3, row_spacing: float = 3e-5,
-                     start: float = 1.7e9, seed: int = 0) -> NDArray[np.float64]:
+def bursty_host_time(
+    t: NDArray[np.float64],
+    *,
+    period: float = 1 / 3,
+    row_spacing: float = 3e-5,
+    start: float = 1.7e9,
+    seed: int = 0,
+) -> NDArray[np.float64]:
     """Host timestamps written in bursts, as in the corpus: the samples of each ``period`` are written
     together just after it ends, ``row_spacing`` apart (with a little jitter)."""
     rng = np.random.default_rng(seed)
@@ -99,8 +105,13 @@ def _dcm(q: NDArray[np.float64]) -> NDArray[np.float64]:
     return R.transpose(0, 2, 1).reshape(*shp, 9)  # the sensor axes (columns of R) one after the other
 
 
-def binary_bytes(tf: TrackerFrames, *, output_list: Sequence[int] = (8, 9, 2, 7, 1), units: str = "in",
-                 preamble: bytes = b"LY") -> bytes:
+def binary_bytes(
+    tf: TrackerFrames,
+    *,
+    output_list: Sequence[int] = (8, 9, 2, 7, 1),
+    units: str = "in",
+    preamble: bytes = b"LY",
+) -> bytes:
     """The binary stream as bytes (records frame-major, sensors within a frame)."""
     dt = record_dtype(output_list)
     rows = _rows(tf)
@@ -152,8 +163,13 @@ def _fmt_table(values: NDArray[np.float64], fmts: list[str], sep: str) -> str:
     return buf.getvalue()
 
 
-def write_ascii(path: str | os.PathLike[str], tf: TrackerFrames, *, output_list: Sequence[int] = (3, 7, 9, 1),
-                units: str = "in") -> None:
+def write_ascii(
+    path: str | os.PathLike[str],
+    tf: TrackerFrames,
+    *,
+    output_list: Sequence[int] = (3, 7, 9, 1),
+    units: str = "in",
+) -> None:
     """Write LIBERTY ASCII records (``01`` station, error character, then the items; 9 significant digits)."""
     rows = _rows(tf)
     S = len(tf.sensors)
@@ -183,16 +199,24 @@ def write_ascii(path: str | os.PathLike[str], tf: TrackerFrames, *, output_list:
             fmts += ["%d" if code >= 8 else "%.8e"] * k
     body = _fmt_table(np.hstack(cols), fmts, " ") if cols else ""
     err = tf.error_code[si, fi]
-    heads = np.char.add(np.char.mod("%02d", np.asarray(tf.sensors)[si]),
-                        np.where(err == 0, " ", np.array([chr(c) for c in range(256)])[err]))
+    heads = np.char.add(
+        np.char.mod("%02d", np.asarray(tf.sensors)[si]),
+        np.where(err == 0, " ", np.array([chr(c) for c in range(256)])[err]),
+    )
     lines = body.splitlines()
     text = "\r\n".join(f"{h} {b}" for h, b in zip(heads.tolist(), lines, strict=True)) + "\r\n"
     with atomic_write(path, "w", newline="") as f:
         f.write(text)
 
 
-def write_fieldtrip_csv(path: str | os.PathLike[str], tf: TrackerFrames, *, units: str = "cm",
-                        orientation: str = "euler", declare_units: bool = True) -> None:
+def write_fieldtrip_csv(
+    path: str | os.PathLike[str],
+    tf: TrackerFrames,
+    *,
+    units: str = "cm",
+    orientation: str = "euler",
+    declare_units: bool = True,
+) -> None:
     """Write the FieldTrip layout: one row per sensor per sample, device timestamp in ms.
 
     ``orientation`` is ``euler`` (azimuth, elevation, roll in degrees) or ``quaternion``; with
@@ -212,10 +236,13 @@ def write_fieldtrip_csv(path: str | os.PathLike[str], tf: TrackerFrames, *, unit
         onames = ["orientation_w", "orientation_x", "orientation_y", "orientation_z"]
     else:
         raise ValueError(f"orientation must be 'euler' or 'quaternion', got {orientation!r}")
-    table = np.column_stack([np.asarray(tf.sensors)[si], tf.frame[fi], tf.device_ms[fi], pos, ori,
-                             tf.error_code[si, fi]])
+    table = np.column_stack(
+        [np.asarray(tf.sensors)[si], tf.frame[fi], tf.device_ms[fi], pos, ori, tf.error_code[si, fi]]
+    )
     fmts = ["%d", "%d", "%d"] + ["%.9g"] * (3 + ori.shape[1]) + ["%d"]
-    header = ",".join(["sensor", "sample", "timestamp", "position_x", "position_y", "position_z", *onames, "error"])
+    header = ",".join(
+        ["sensor", "sample", "timestamp", "position_x", "position_y", "position_z", *onames, "error"]
+    )
     pre = f"# units: {units}\n" if declare_units else ""
     with atomic_write(path, "w", newline="") as f:
         f.write(pre + header + "\n" + _fmt_table(table, fmts, ","))
@@ -246,8 +273,11 @@ def write_corpus_csv(path: str | os.PathLike[str], tf: TrackerFrames, *, units: 
     host = tf.host_time if tf.host_time is not None else bursty_host_time(t_dev)
     host_rows = host[frame_of_row] + j * 2e-5
     table = np.column_stack([host_rows, *cols_q, *cols_p])
-    names = ["Time"] + [f"{c}{sid}" for sid in tf.sensors for c in "wxyz"] + [
-        f"loc{sid}_{c}" for sid in tf.sensors for c in "xyz"]
+    names = (
+        ["Time"]
+        + [f"{c}{sid}" for sid in tf.sensors for c in "wxyz"]
+        + [f"loc{sid}_{c}" for sid in tf.sensors for c in "xyz"]
+    )
     fmts = ["%.7f"] + ["%.9g"] * (7 * S)
     with atomic_write(path, "w", newline="") as f:
         f.write(",".join(names) + "\n" + _fmt_table(table, fmts, ","))

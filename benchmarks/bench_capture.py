@@ -1,0 +1,98 @@
+"""Capture speed: 10 minutes of 2 sensors at 240 Hz (288k records) read from each format, on one core.
+
+Run: tools/dev.sh bench capture   (or .venv/bin/python benchmarks/bench_capture.py)
+Targets (issue 5): binary < 0.5 s, CSV < 1.5 s. Prints the best of 3 runs per format.
+"""
+
+from __future__ import annotations
+
+import os
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from hp6glue import frames  # noqa: E402
+from hp6glue.capture import read_recording  # noqa: E402
+from hp6glue.capture.writers import (  # noqa: E402
+    TrackerFrames,
+    write_ascii,
+    write_binary,
+    write_corpus_csv,
+    write_fieldtrip_csv,
+)
+
+
+def tracker_frames(minutes: float = 10.0, rate: float = 240.0, seed: int = 0) -> TrackerFrames:
+    """Two sensors moving smoothly, with 1 % repeated frames and a few dropouts (like a real session)."""
+    rng = np.random.default_rng(seed)
+    n = int(minutes * 60 * rate)
+    t = np.arange(n) / rate
+    p = np.stack(
+        [
+            np.column_stack(
+                [0.5 + 0.1 * np.sin(0.3 * t + k), 0.1 * np.cos(0.2 * t + k), 0.2 + 0.01 * k + 0.0 * t]
+            )
+            for k in range(2)
+        ]
+    )
+    rv = np.stack(
+        [
+            np.column_stack([0.5 * np.sin(0.1 * t + k), 0.3 * np.cos(0.07 * t), 0.2 * np.ones(n)])
+            for k in range(2)
+        ]
+    )
+    q = frames.rotvec_to_quat(rv.reshape(-1, 3)).reshape(2, n, 4)
+    keep = rng.random(n) > 0.001
+    keep[0] = True
+    kf = np.flatnonzero(keep)
+    rep = (rng.random(kf.size) < 0.01).astype(np.int64)
+    n_rec = 2 * int((1 + rep).sum())
+    tf = TrackerFrames(
+        kf.astype(np.int64), (1, 2), p[:, kf], q[:, kf], np.zeros((2, kf.size), np.uint8), rep, rate
+    )
+    tf.n_records = n_rec  # type: ignore[attr-defined]
+    return tf
+
+
+def best_of(fn, k: int = 3) -> float:
+    times = []
+    for _ in range(k):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    tf = tracker_frames()
+    print(
+        f"capture benchmark: {tf.n_records} records (2 sensors, 10 min at 240 Hz, 1 % repeats, 0.1 % dropouts), "
+        f"one core"
+    )
+    with tempfile.TemporaryDirectory() as d:
+        files = {
+            "binary (LY, O*,8,9,2,7,1)": (Path(d) / "r.bin", lambda p: write_binary(p, tf)),
+            "CSV FieldTrip (Euler)": (Path(d) / "r.csv", lambda p: write_fieldtrip_csv(p, tf)),
+            "CSV corpus layout": (Path(d) / "r.corpus.csv", lambda p: write_corpus_csv(p, tf)),
+            "LIBERTY ASCII": (Path(d) / "r.txt", lambda p: write_ascii(p, tf)),
+        }
+        for name, (path, write) in files.items():
+            write(path)
+            size = path.stat().st_size / 1e6
+            demos = read_recording(path)
+            n = sum(x.n for x in demos)
+            sec = best_of(lambda path=path: read_recording(path))
+            print(
+                f"  {name:28s} {size:7.1f} MB  {sec:6.3f} s  ({n} samples out, {tf.n_records / sec / 1e6:.2f} "
+                "M records/s)"
+            )
+
+
+if __name__ == "__main__":
+    main()
