@@ -337,3 +337,30 @@ def test_inspect_cli_json(noisy):
         [sys.executable, "-m", "hp6glue", "inspect", str(files["truth_json"])], capture_output=True, text=True
     )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "truth.json" in bad.stderr
+
+
+def test_inspect_cli_column_map_and_strict(tmp_path):
+    tf = _frames(30)
+    p = tmp_path / "own.csv"
+    rows = ["t,x,y,z,qw,qx,qy,qz"] + [
+        ",".join(repr(float(v)) for v in (i / 240.0, *tf.position[0, i], *tf.quaternion[0, i]))
+        for i in range(30)
+    ]
+    p.write_text("\n".join(rows) + "\n")
+    cmap = {
+        "time": "t",
+        "time_is_device": True,
+        "units": "m",
+        "sensors": {"1": {"position": ["x", "y", "z"], "quaternion": ["qw", "qx", "qy", "qz"]}},
+    }
+    run = [sys.executable, "-m", "hp6glue", "inspect", str(p), "--json"]
+    facts = json.loads(
+        subprocess.run(
+            [*run, "--columns", json.dumps(cmap)], capture_output=True, text=True, check=True
+        ).stdout
+    )
+    s = facts["sensors"][0]
+    assert s["samples"] == 30 and s["rate_hz"] == 240.0 and s["units_method"] == "declared"
+    np.testing.assert_allclose(s["position_min_m"], tf.position[0].min(axis=0))
+    bad = subprocess.run(run, capture_output=True, text=True)
+    assert bad.returncode == 2 and "own.csv:1: not a recording" in bad.stderr

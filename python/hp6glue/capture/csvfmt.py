@@ -207,7 +207,9 @@ def parse_csv(
         cmap = detect_layout(header)
         if cmap is None:
             raise InputError(
-                "unknown CSV layout (not FieldTrip, not the corpus layout): pass column_map=",
+                "not a recording: the header is not a known CSV layout (FieldTrip: sensor, sample, timestamp, "
+                "position*, orientation*; corpus: Time, w1.., loc1_x..); for another layout give a column map "
+                "(column_map= / --columns)",
                 path=path,
                 line=h + 1,
             )

@@ -36,6 +36,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--min-rotation-deg", type=float, default=15.0, help="rotation needed about two axes (default 15)"
     )
     pv.add_argument("--units", choices=["in", "cm", "mm", "m"], help="position unit of the file")
+    pv.add_argument(
+        "--rate", type=float, metavar="HZ", help="tracker rate (default: recovered from the file)"
+    )
+    from .inspect import add_read_arguments
+
+    add_read_arguments(pv)
     pv.add_argument("--out", type=Path, help="calibration JSON to write/update")
     pv.add_argument("--json", action="store_true", help="print the result as JSON")
     pv.set_defaults(func=run_pivot)
@@ -68,9 +74,9 @@ def run_pivot(args: argparse.Namespace) -> int:
     from ..calibrate import pivot_calibration
     from ..capture import read_recording
     from ..errors import InputError
+    from .inspect import read_options
 
-    opts = {"units": args.units} if args.units else {}
-    demos = read_recording(args.recording, **opts)
+    demos = read_recording(args.recording, **read_options(args))
     if args.sensor is not None:
         demos = [d for d in demos if d.sensor == args.sensor]
         if not demos:

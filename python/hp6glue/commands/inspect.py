@@ -26,8 +26,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=float, metavar="HZ", help="tracker rate (default: recovered from the file)")
     p.add_argument("--format", choices=["binary", "ascii", "csv"], help="file format (default: detected)")
     p.add_argument("--output-list", metavar="CODES", help="LIBERTY output list, e.g. 2,7,8,0 (binary/ASCII)")
-    p.add_argument("--strict", action="store_true", help="any dirt in the file is an error")
+    add_read_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_read_arguments(p: argparse.ArgumentParser) -> None:
+    """Reader flags shared by the commands that read recordings."""
+    p.add_argument(
+        "--columns",
+        metavar="JSON",
+        help="column map of a CSV in another layout: JSON text or a .json "
+        'file, e.g. \'{"time": "t", "sensors": {"1": {"position": ["x","y","z"], '
+        '"quaternion": ["qw","qx","qy","qz"]}}}\'',
+    )
+    p.add_argument("--strict", action="store_true", help="any dirt in the file is an error")
 
 
 def read_options(args: argparse.Namespace) -> dict:
@@ -50,6 +62,18 @@ def read_options(args: argparse.Namespace) -> dict:
             raise InputError(
                 f"bad output list {args.output_list!r} (comma-separated item codes)", field="--output-list"
             ) from None
+    cols = getattr(args, "columns", None)
+    if cols:
+        import json as _json
+        from pathlib import Path
+
+        try:
+            text = Path(cols).read_text(encoding="utf-8") if cols.strip().endswith(".json") else cols
+            opts["column_map"] = _json.loads(text)
+        except (OSError, ValueError) as exc:
+            raise InputError(f"bad column map: {exc}", field="--columns") from None
+        if not isinstance(opts["column_map"], dict):
+            raise InputError("the column map must be a JSON object", field="--columns")
     return opts
 
 
