@@ -60,17 +60,22 @@ def tracker_frames(minutes: float = 10.0, rate: float = 240.0, seed: int = 0) ->
     return tf
 
 
-def best_of(fn, k: int = 3) -> float:
-    times = []
+def best_of(fn, k: int = 3) -> tuple[float, float]:
+    """Best wall time and best CPU time (s) of k runs (CPU time is less disturbed by a busy machine)."""
+    wall, cpu = [], []
     for _ in range(k):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return min(wall), min(cpu)
 
 
 def main() -> None:
     tf = tracker_frames()
+    print(
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (wall times inflate on a busy machine)"
+    )
     print(
         f"capture benchmark: {tf.n_records} records (2 sensors, 10 min at 240 Hz, 1 % repeats, 0.1 % dropouts), "
         f"one core"
@@ -87,10 +92,10 @@ def main() -> None:
             size = path.stat().st_size / 1e6
             demos = read_recording(path)
             n = sum(x.n for x in demos)
-            sec = best_of(lambda path=path: read_recording(path))
+            sec, cpu = best_of(lambda path=path: read_recording(path))
             print(
-                f"  {name:28s} {size:7.1f} MB  {sec:6.3f} s  ({n} samples out, {tf.n_records / sec / 1e6:.2f} "
-                "M records/s)"
+                f"  {name:28s} {size:7.1f} MB  wall {sec:6.3f} s  cpu {cpu:6.3f} s  ({n} samples out, "
+                f"{tf.n_records / cpu / 1e6:.2f} M records/s by cpu)"
             )
 
 
