@@ -364,3 +364,29 @@ def test_inspect_cli_column_map_and_strict(tmp_path):
     np.testing.assert_allclose(s["position_min_m"], tf.position[0].min(axis=0))
     bad = subprocess.run(run, capture_output=True, text=True)
     assert bad.returncode == 2 and "own.csv:1: not a recording" in bad.stderr
+
+
+def test_instant_flips_inside_fast_motion_and_sensor_selection():
+    # a sensor swinging fast (2 m/s) that flips hemisphere in the middle of the swing, no filter transients
+    n = 400
+    t = np.arange(n) / 240.0
+    p = np.column_stack(
+        [0.05 * np.sin(2 * np.pi * 1.5 * t) + 0.002, 0.3 + 0.2 * np.sin(2 * np.pi * 1.5 * t), 0.1 + 0 * t]
+    )
+    mirrored = p[:, 0] < 0
+    q = np.tile([1.0, 0, 0, 0], (n, 1))
+    pr = np.where(mirrored[:, None], -p, p)
+    tf = TrackerFrames(
+        np.arange(n, dtype=np.int64),
+        (4,),
+        pr[None],
+        q[None],
+        np.zeros((1, n), np.uint8),
+        np.zeros(n, np.int64),
+        240.0,
+    )
+    (d,) = read_bytes(binary_bytes(tf), units="in", sensors=[4])
+    assert d.issue_count("hemisphere_flip") == int((np.diff(mirrored.astype(int)) != 0).sum()) > 2
+    np.testing.assert_allclose(d.position, f32_round_trip(p, "in") * (-1 if mirrored[0] else 1), atol=1e-9)
+    with pytest.raises(InputError, match="no tracker samples"):
+        read_bytes(binary_bytes(tf), units="in", sensors=[1])

@@ -7,6 +7,7 @@ All steps are vectorised over samples.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,8 @@ from .model import (
     Issue,
 )
 from .raw import UNIT_SCALE, RawFile, RawStream
+
+_log = logging.getLogger("hp6glue.capture")
 
 __all__ = ["NOMINAL_RATES_HZ", "OUT_OF_MAP_CODES", "ReadOptions", "clean_file", "infer_units"]
 
@@ -273,6 +276,13 @@ def _flips(
         b = int(last) + 1
         a = int(a)
         if b - a > 60:
+            # a long stretch of fast motion: look for instantaneous flips inside it, step by step
+            k = np.arange(a, b)
+            jump = np.linalg.norm(p[k + 1] - p[k], axis=1)
+            mirror = np.linalg.norm(p[k + 1] + p[k], axis=1)
+            for j in k[(jump * scale > opts.flip_min_jump_m) & (mirror < 0.25 * jump)]:
+                starts.append(int(j) + 1)
+                toggles[int(j) + 1] += 1
             continue
         d_same = float(np.linalg.norm(p[b] - p[a]))
         d_mirror = float(np.linalg.norm(p[b] + p[a]))
@@ -632,4 +642,10 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
         )
     if not demos:
         raise InputError("no usable tracker samples: not a recording", path=path, line=raw.first_bad)
+    seen: set[int] = set()
+    for d in demos:
+        for i in d.issues:
+            if id(i) not in seen:
+                seen.add(id(i))
+                _log.info("%s: %s", path or "recording", i)
     return demos
