@@ -99,6 +99,7 @@ def _read(data: bytes, **kw) -> None:
 
 
 FUZZ = settings(
+    database=None,
     max_examples=N_EACH,
     deadline=None,
     derandomize=True,

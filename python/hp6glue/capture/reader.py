@@ -18,6 +18,7 @@ from .raw import RawFile
 __all__ = ["decode", "read_bytes", "read_recording"]
 
 _FORMATS = ("binary", "ascii", "csv")
+_TEXT_BYTES = b"\t\n\r" + bytes(range(32, 127)) + bytes(range(128, 256))
 
 
 def _options(options: dict[str, Any]) -> ReadOptions:
@@ -40,7 +41,7 @@ def decode(data: bytes, opts: ReadOptions, path: str | None = None) -> RawFile:
     fmt = opts.format
     if fmt is None:
         head = data[:4096]
-        text_like = all(c in (9, 10, 13) or 32 <= c < 127 or c >= 128 for c in head[:512])
+        text_like = not head[:512].translate(None, _TEXT_BYTES)  # no control bytes left: text
         fmt = (
             "binary" if (any(p in head for p in PREAMBLES) and looks_binary(head) and not text_like) else None
         )
