@@ -71,6 +71,7 @@ def test_ideal_tracker_recording_gives_the_true_tip_exactly(ideal, fmt):
     tip_w = frames.apply(
         frames.compose(T_WS, demo.transforms()), np.broadcast_to(rec.T_marker_tip[:3, 3], (demo.n, 3))
     )
+    np.testing.assert_allclose(demo.tip_poses(rec.T_marker_tip, T_WS)[:, :3, 3], tip_w, atol=1e-12)
     assert (
         np.abs(tip_w - rec.tip_position).max() < 2e-6
     )  # float32 of ~30 in is 2e-6 in; the lever adds rotation
@@ -101,6 +102,8 @@ def test_noisy_recording_matches_what_the_tracker_reported(noisy, fmt):
         # gaps: the sample after each dropout is flagged, and the count is right
         gap_after = np.flatnonzero(np.diff(rp.frame) > 1) + 1
         assert np.array_equal(np.flatnonzero(d.flags & FLAG_GAP_BEFORE), gap_after)
+        sub = d.select(d.frame % 2 == 0)
+        assert sub.n == int((rp.frame % 2 == 0).sum()) and np.all(sub.frame % 2 == 0)
         assert d.issue_count("gap") == gap_after.size > 0
         assert d.summary()["missing_samples"] == rec.t.size - rp.frame.size
     # binary locations are byte offsets of records; text ones line numbers

@@ -179,6 +179,36 @@ class Demonstration:
         T[:, 3, 3] = 1.0
         return T
 
+    def tip_poses(self, T_marker_tip: NDArray[np.float64], T_work_source: NDArray[np.float64] | None = None):
+        """Tool-tip poses: ``T_source_tip = T_source_marker @ T_marker_tip``, or ``T_work_tip`` when
+        ``T_work_source`` is given; shape (N, 4, 4), metres."""
+        from .. import frames
+
+        T = frames.compose(self.transforms(), T_marker_tip) if self.n else np.zeros((0, 4, 4))
+        if T_work_source is not None and self.n:
+            T = frames.compose(T_work_source, T)
+        return T
+
+    def select(self, mask: NDArray[np.bool_]) -> Demonstration:
+        """A copy with only the samples where ``mask`` is True (e.g. ``demo.select(demo.valid)``)."""
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != (self.n,):
+            raise ValueError(f"mask: expected shape ({self.n},), got {m.shape}")
+        import dataclasses
+
+        return dataclasses.replace(
+            self,
+            t=self.t[m],
+            position=self.position[m],
+            quaternion=self.quaternion[m],
+            flags=self.flags[m],
+            frame=self.frame[m],
+            error_code=self.error_code[m],
+            host_time=None if self.host_time is None else self.host_time[m],
+            line=self.line[m],
+            issues=list(self.issues),
+        )
+
     def issue_count(self, kind: str) -> int:
         """Total count of the issues of one kind (0 if none)."""
         return int(sum(i.count for i in self.issues if i.kind == kind))
