@@ -393,3 +393,22 @@ def test_instant_flips_inside_fast_motion_and_sensor_selection():
     np.testing.assert_allclose(d.position, f32_round_trip(p, "in") * (-1 if mirrored[0] else 1), atol=1e-9)
     with pytest.raises(InputError, match="no tracker samples"):
         read_bytes(binary_bytes(tf), units="in", sensors=[1])
+
+
+@pytest.mark.parametrize("ol", [(2, 4, 1), (2, 7, 8, 0), (8, 9, 11, 3, 7), (2, 6, 1)])
+def test_ascii_any_output_list(tmp_path, ol):
+    tf = _frames(30)
+    p = tmp_path / "a.txt"
+    write_ascii(p, tf, output_list=ol, units="cm")
+    (d,) = read_recording(p, units="cm")
+    np.testing.assert_allclose(d.position, f32_round_trip(tf.position[0], "cm"), rtol=1.2e-7)
+    assert frames.quat_angle(d.quaternion, tf.quaternion[0]).max() < 2e-6
+    assert d.rate_hz == 240.0
+
+
+def test_patriot_and_latus_preambles_name_the_device_and_its_rate():
+    tf = _frames(20)
+    for pre, dev, rate in ((b"PA", "PATRIOT", 60.0), (b"LU", "LATUS", 188.0), (b"LY", "LIBERTY", 240.0)):
+        (d,) = read_bytes(binary_bytes(tf, output_list=(2, 7, 1), preamble=pre), units="in")
+        # no timestamps or frame counts in this output list: the device's nominal rate, said so
+        assert d.device == dev and d.rate_hz == rate and d.rate_method.startswith("nominal")
