@@ -194,7 +194,9 @@ def _recover_rate(
     )
 
 
-def _frame_index(s: RawStream, k: NDArray[np.bool_], basis: str, rate: float, origin: float, opts, issues):
+def _frame_index(
+    s: RawStream, k: NDArray[np.bool_], basis: str, rate: float, origin: float, opts: ReadOptions
+) -> NDArray[np.int64]:
     """Device frame index of each kept sample (0 at the file's first frame)."""
     if basis == "frame":
         return s.frame[k].astype(np.int64) - int(origin)
@@ -491,7 +493,7 @@ def clean_file(raw: RawFile, opts: ReadOptions) -> list[Demonstration]:
     for s, k, iss in zip(streams, keep, per_stream_issues, strict=True):
         if not k.any():
             continue
-        frame = _frame_index(s, k, basis, rate, origin, opts, iss)
+        frame = _frame_index(s, k, basis, rate, origin, opts)
         pos = s.position[k].copy()
         where = s.where[k]
         err = s.error_code[k]

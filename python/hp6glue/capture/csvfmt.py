@@ -381,8 +381,6 @@ def parse_csv(
     else:
         for sid, d in sensor_cols.items():
             streams.append(make(sid, slice(None), d))
-    if t is not None and cmap.time_is_device:
-        pass
     return RawFile(
         path=None if path is None else str(path),
         format=cmap.layout,
