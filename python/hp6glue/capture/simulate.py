@@ -243,15 +243,7 @@ def _gauss_smooth(v: NDArray[np.float64], sigma_samples: float, closed: bool) ->
     kern = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma_samples) ** 2)
     kern /= kern.sum()
     vv = v if v.ndim == 2 else v[:, None]
-    n = vv.shape[0]
-    if closed:
-        pad = (
-            np.concatenate([vv[-half:], vv, vv[:half]])
-            if half < n
-            else np.tile(vv, (3, 1))[n - half : 2 * n + half]
-        )
-    else:
-        pad = np.concatenate([np.repeat(vv[:1], half, 0), vv, np.repeat(vv[-1:], half, 0)])
+    pad = np.pad(vv, ((half, half), (0, 0)), mode="wrap" if closed else "edge")
     out = np.column_stack([np.convolve(pad[:, d], kern, mode="valid") for d in range(vv.shape[1])])
     return out if v.ndim == 2 else out[:, 0]
 
@@ -471,6 +463,8 @@ def _path_geometry(points: NDArray[np.float64], normals: NDArray[np.float64], cl
     P, N = P[keep], N[keep]
     s_in = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
     L = float(s_in[-1])
+    if L <= 10 * ds:
+        raise ValueError(f"points: the path is too short ({L * 1e3:.2f} mm)")
     m = max(int(np.ceil(L / ds)), 2)
     s = np.linspace(0.0, L, m + 1)
     X = np.column_stack([np.interp(s, s_in, P[:, i]) for i in range(3)])
