@@ -412,3 +412,40 @@ def test_patriot_and_latus_preambles_name_the_device_and_its_rate():
         (d,) = read_bytes(binary_bytes(tf, output_list=(2, 7, 1), preamble=pre), units="in")
         # no timestamps or frame counts in this output list: the device's nominal rate, said so
         assert d.device == dev and d.rate_hz == rate and d.rate_method.startswith("nominal")
+
+
+def test_explicit_column_maps_read_the_simulator_files_like_the_built_in_layouts(noisy):
+    _, files = noisy
+    long_map = {
+        "time": "timestamp",
+        "time_scale": 0.001,
+        "time_is_device": True,
+        "frame": "sample",
+        "sensor": "sensor",
+        "sensors": {
+            0: {
+                "position": ["position_x", "position_y", "position_z"],
+                "euler": ["orientation_azimuth", "orientation_elevation", "orientation_roll"],
+                "error": "error",
+            }
+        },
+    }
+    wide_map = {
+        "time": "Time",
+        "sensors": {
+            i: {
+                "position": [f"loc{i}_x", f"loc{i}_y", f"loc{i}_z"],
+                "quaternion": [f"w{i}", f"x{i}", f"y{i}", f"z{i}"],
+            }
+            for i in (1, 2)
+        },
+    }
+    for fmt, cmap in (("csv", long_map), ("corpus", wide_map)):
+        ref = read_recording(files[fmt])
+        got = read_recording(files[fmt], column_map=cmap)
+        assert got[0].format == "csv-map"
+        for a, b in zip(ref, got, strict=True):
+            assert a.sensor == b.sensor and a.units == b.units
+            np.testing.assert_array_equal(a.frame, b.frame)
+            np.testing.assert_array_equal(a.position, b.position)
+            np.testing.assert_array_equal(a.quaternion, b.quaternion)
