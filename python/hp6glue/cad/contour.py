@@ -1,0 +1,579 @@
+"""Exact 2D contours (lines and circular arcs as bulge polylines) in the DXF plane of the work frame W:
+chaining entities into contours, direction and start point, inward offset, flattening, self-intersection.
+
+A segment from vertex ``v_i`` to ``v_{i+1}`` carries a bulge ``b_i = tan(theta_i / 4)``, ``theta_i`` the signed
+sweep of the arc (counter-clockwise > 0); ``b_i = 0`` is a straight line. This is the DXF LWPOLYLINE form:
+reversal, offset and splitting keep arcs exact. Coordinates here are metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from ..errors import InputError
+
+__all__ = [
+    "ChainResult",
+    "Contour",
+    "Gap",
+    "Piece",
+    "chain_pieces",
+    "polyline_self_intersections",
+]
+
+Array = NDArray[np.float64]
+
+
+def _cross2(a: ArrayLike, b: ArrayLike) -> Array:
+    """z component of the cross product of 2D vectors (broadcasting)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _fmt_mm(p: ArrayLike) -> str:
+    q = np.asarray(p, dtype=np.float64) * 1000.0
+    return "(" + ", ".join(f"{v:.3f}" for v in q) + ") mm"
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One drawing entity as an open or closed bulge polyline (metres), before chaining.
+
+    ``bulges`` has ``len(vertices) - 1`` entries when open, ``len(vertices)`` when closed.
+    ``where`` names the source entity (handle and type) for error messages.
+    """
+
+    vertices: Array
+    bulges: Array
+    closed: bool
+    where: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class Contour:
+    """A chained 2D contour of lines and arcs (metres).
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (M, 2)
+        Segment end points; a closed contour does not repeat its first vertex.
+    bulges : ndarray, shape (M,) when closed, (M - 1,) when open
+        ``tan(sweep / 4)`` of each segment; 0 for a straight line.
+    closed : bool
+    sources : tuple of str
+        The entities chained into this contour.
+    """
+
+    vertices: Array
+    bulges: Array
+    closed: bool
+    sources: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        v = np.ascontiguousarray(self.vertices, dtype=np.float64).reshape(-1, 2)
+        b = np.ascontiguousarray(self.bulges, dtype=np.float64).reshape(-1)
+        want = v.shape[0] if self.closed else v.shape[0] - 1
+        if b.shape[0] != want:
+            raise ValueError(f"Contour: {v.shape[0]} vertices need {want} bulges, got {b.shape[0]}")
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "bulges", b)
+
+    # ---- segments ------------------------------------------------------------------------------------
+
+    @property
+    def n_segments(self) -> int:
+        return int(self.bulges.shape[0])
+
+    def segment_ends(self) -> tuple[Array, Array]:
+        """Start and end points of every segment, each (S, 2)."""
+        v = self.vertices
+        end = np.roll(v, -1, axis=0) if self.closed else v[1:]
+        return v[: self.n_segments], end
+
+    def arc_data(self) -> tuple[Array, Array, Array, Array]:
+        """Per segment: sweep ``theta`` (rad, signed), radius (inf for lines), centre (S, 2), start angle (rad).
+
+        Lines have ``theta = 0``, centre NaN.
+        """
+        a, b = self.segment_ends()
+        bulge = self.bulges
+        theta = 4.0 * np.arctan(bulge)
+        chord = b - a
+        c = np.linalg.norm(chord, axis=1)
+        is_arc = np.abs(bulge) > 1e-12
+        # Centre: mid-chord plus the left normal scaled by (1 - b^2) / (4 b) * chord length.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = np.where(is_arc, (1.0 - bulge**2) / (4.0 * bulge), np.nan)
+            radius = np.where(is_arc, c * (1.0 + bulge**2) / (4.0 * np.abs(bulge)), np.inf)
+        left = np.stack((-chord[:, 1], chord[:, 0]), axis=1)
+        centre = 0.5 * (a + b) + k[:, None] * left
+        start_angle = np.arctan2(a[:, 1] - centre[:, 1], a[:, 0] - centre[:, 0])
+        return theta, radius, centre, start_angle
+
+    def segment_lengths(self) -> Array:
+        a, b = self.segment_ends()
+        theta, radius, _, _ = self.arc_data()
+        chord = np.linalg.norm(b - a, axis=1)
+        return np.where(
+            np.abs(self.bulges) > 1e-12, np.abs(theta) * np.where(np.isfinite(radius), radius, 0.0), chord
+        )
+
+    @property
+    def length(self) -> float:
+        """Exact length (m): chords for lines, ``r |theta|`` for arcs."""
+        return float(self.segment_lengths().sum())
+
+    def signed_area(self) -> float:
+        """Enclosed area (m^2), > 0 for counter-clockwise; exact with arcs. Only meaningful when closed."""
+        a, b = self.segment_ends()
+        poly = 0.5 * np.sum(a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1])
+        theta, radius, _, _ = self.arc_data()
+        r = np.where(np.isfinite(radius), radius, 0.0)
+        # Circular segment between chord and arc, signed with the sweep.
+        seg = 0.5 * r**2 * (theta - np.sin(theta))
+        return float(poly + seg.sum())
+
+    # ---- evaluation ----------------------------------------------------------------------------------
+
+    def evaluate(self, g: ArrayLike) -> Array:
+        """Points at parameters ``g`` = segment index + fraction along it (by arclength), shape (K, 2).
+
+        ``g`` in ``[0, n_segments]``; integer values are the vertices.
+        """
+        g = np.asarray(g, dtype=np.float64)
+        ns = self.n_segments
+        i = np.clip(np.floor(g).astype(np.int64), 0, ns - 1)
+        t = (g - i)[:, None]
+        a, b = self.segment_ends()
+        theta, radius, centre, a0 = self.arc_data()
+        line = a[i] + t * (b[i] - a[i])
+        ang = a0[i] + t[:, 0] * theta[i]
+        r = np.where(np.isfinite(radius[i]), radius[i], 0.0)
+        arc = centre[i] + r[:, None] * np.stack((np.cos(ang), np.sin(ang)), axis=1)
+        is_arc = (np.abs(self.bulges[i]) > 1e-12)[:, None]
+        out = np.where(is_arc, arc, line)
+        # Exact end points (no round-off drift) at integer parameters.
+        whole = np.abs(g - np.round(g)) < 1e-15
+        if whole.any():
+            vi = np.round(g[whole]).astype(np.int64) % self.vertices.shape[0]
+            out[whole] = self.vertices[vi]
+        return out
+
+    def flatten_parameters(self, chord_tol: float) -> Array:
+        """Parameters of a polyline through the contour within ``chord_tol`` (m) of it: the vertices plus enough
+        points on every arc that its sagitta stays below the tolerance. Ends with ``n_segments`` for an open
+        contour (the last vertex); a closed one stops before returning to 0."""
+        theta, radius, _, _ = self.arc_data()
+        with np.errstate(invalid="ignore"):
+            half = np.arccos(
+                np.clip(1.0 - chord_tol / np.where(np.isfinite(radius), radius, np.inf), -1.0, 1.0)
+            )
+        max_sweep = np.where(half > 0, 2.0 * half, np.pi)
+        n = np.where(np.abs(self.bulges) > 1e-12, np.ceil(np.abs(theta) / max_sweep - 1e-12), 1).astype(
+            np.int64
+        )
+        n = np.maximum(n, 1)
+        seg = np.repeat(np.arange(self.n_segments), n)
+        start = np.concatenate(([0], np.cumsum(n)[:-1]))
+        k = np.arange(seg.shape[0]) - np.repeat(start, n)
+        g = seg + k / n[seg]
+        if not self.closed:
+            g = np.append(g, float(self.n_segments))
+        return g
+
+    def flatten(self, chord_tol: float = 5e-5) -> Array:
+        """Polyline vertices (P, 2) within ``chord_tol`` (m) of the contour (see :meth:`flatten_parameters`)."""
+        return self.evaluate(self.flatten_parameters(chord_tol))
+
+    def nearest(self, p: ArrayLike) -> tuple[float, float]:
+        """Parameter ``g`` of the point of the contour nearest to ``p`` (2,), and the distance (m)."""
+        p = np.asarray(p, dtype=np.float64)
+        a, b = self.segment_ends()
+        theta, _, centre, a0 = self.arc_data()
+        ab = b - a
+        denom = np.einsum("ij,ij->i", ab, ab)
+        t_line = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(denom > 0, denom, 1.0), 0.0, 1.0)
+        phi = np.arctan2(p[1] - centre[:, 1], p[0] - centre[:, 0])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = np.mod((phi - a0) * np.sign(theta), 2 * np.pi) / np.abs(theta)
+        is_arc = np.abs(self.bulges) > 1e-12
+        # Outside the sweep: the nearer end point.
+        da = np.linalg.norm(p - a, axis=1)
+        db = np.linalg.norm(p - b, axis=1)
+        t_arc = np.where(rel <= 1.0, rel, np.where(da <= db, 0.0, 1.0))
+        t = np.where(is_arc, np.nan_to_num(t_arc), t_line)
+        g = np.arange(self.n_segments) + t
+        pts = self.evaluate(g)
+        d = np.linalg.norm(pts - p, axis=1)
+        k = int(np.argmin(d))
+        return float(g[k]), float(d[k])
+
+    # ---- editing -------------------------------------------------------------------------------------
+
+    def reversed(self) -> Contour:
+        v = self.vertices[::-1]
+        if self.closed:
+            b = -np.roll(self.bulges[::-1], -1)
+            # Keep the same start vertex: rotate so that the old first vertex is first again.
+            v = np.roll(v, 1, axis=0)
+            b = np.roll(b, 1)
+        else:
+            b = -self.bulges[::-1]
+        return Contour(v, b, self.closed, self.sources)
+
+    def split_at(self, g: float) -> Contour:
+        """Insert a vertex at parameter ``g`` (unless it is one already); returns the new contour."""
+        i = int(np.clip(np.floor(g), 0, self.n_segments - 1))
+        t = g - i
+        if t < 1e-9 or t > 1 - 1e-9:
+            return self
+        p = self.evaluate(np.array([g]))[0]
+        theta = 4.0 * np.arctan(self.bulges[i])
+        b1, b2 = np.tan(t * theta / 4.0), np.tan((1.0 - t) * theta / 4.0)
+        v = np.insert(self.vertices, i + 1, p, axis=0)
+        b = np.concatenate((self.bulges[:i], [b1, b2], self.bulges[i + 1 :]))
+        return Contour(v, b, self.closed, self.sources)
+
+    def start_at(self, g: float) -> Contour:
+        """A closed contour re-started at parameter ``g`` (exactly on the contour, arcs split exactly)."""
+        if not self.closed:
+            raise ValueError("start_at: only a closed contour can be re-started")
+        c = self.split_at(g)
+        frac = g - np.floor(g)
+        i = (int(np.floor(g)) + (1 if frac > 1e-9 else 0)) % c.vertices.shape[0]
+        return Contour(np.roll(c.vertices, -i, axis=0), np.roll(c.bulges, -i), True, c.sources)
+
+    # ---- offset --------------------------------------------------------------------------------------
+
+    def offset_inward(self, distance: float, *, chord_tol: float = 5e-5, where: str = "") -> Contour:
+        """The closed contour moved ``distance`` (m) toward its inside, lines and arcs kept exact.
+
+        Tangent joints stay joints; convex sharp corners are trimmed at the intersection of the offset
+        neighbours; reflex sharp corners get a round join of radius ``distance``. Raises InputError when the
+        offset self-intersects (a fillet or neck smaller than the offset), naming the place.
+        """
+        if not self.closed:
+            raise InputError(f"an inward offset needs a closed contour; this one is open{where}")
+        ccw = self.signed_area() > 0
+        base = self if ccw else self.reversed()
+        d = float(distance)
+        a, b = base.segment_ends()
+        theta, radius, centre, _ = base.arc_data()
+        is_arc = np.abs(base.bulges) > 1e-12
+        chord = b - a
+        clen = np.linalg.norm(chord, axis=1)
+        u = chord / np.where(clen > 0, clen, 1.0)[:, None]
+        left = np.stack((-u[:, 1], u[:, 0]), axis=1)
+        # Arc radius after the offset: CCW arcs curve toward the inside (shrink), CW arcs away (grow).
+        new_r = np.where(is_arc, radius - np.sign(theta) * d, np.inf)
+        bad = is_arc & (new_r <= chord_tol)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"inward offset of {d * 1e3:.3f} mm self-intersects at the arc from {_fmt_mm(a[k])} to "
+                f"{_fmt_mm(b[k])}: its radius {radius[k] * 1e3:.3f} mm is not larger than the offset{where}"
+            )
+        with np.errstate(invalid="ignore"):
+            scale = np.where(is_arc, new_r / radius, 1.0)[:, None]
+        oa = np.where(is_arc[:, None], centre + (a - centre) * scale, a + d * left)
+        ob = np.where(is_arc[:, None], centre + (b - centre) * scale, b + d * left)
+        S = base.n_segments
+        # Tangent directions at segment starts and ends.
+        t_start = _seg_tangent(a, centre, theta, is_arc, u, at_start=True)
+        t_end = _seg_tangent(b, centre, theta, is_arc, u, at_start=False)
+        verts: list[Array] = []
+        bulges: list[float] = []
+        starts = oa.copy()
+        ends = ob.copy()
+        joins: dict[int, tuple[Array, float]] = {}
+        for i in range(S):
+            j = (i + 1) % S
+            if np.linalg.norm(ends[i] - starts[j]) <= max(chord_tol * 1e-3, 1e-12):
+                continue
+            turn = np.arctan2(_cross2(t_end[i], t_start[j]), np.dot(t_end[i], t_start[j]))
+            corner = b[i]
+            if turn > 0:
+                # Convex corner (left turn): the offset neighbours overlap; trim both at their intersection.
+                x = _intersect(
+                    oa[i],
+                    ob[i],
+                    is_arc[i],
+                    centre[i],
+                    new_r[i],
+                    oa[j],
+                    ob[j],
+                    is_arc[j],
+                    centre[j],
+                    new_r[j],
+                    corner,
+                )
+                if x is None:
+                    raise InputError(
+                        f"inward offset of {d * 1e3:.3f} mm self-intersects at the corner {_fmt_mm(corner)}{where}"
+                    )
+                ends[i] = x
+                starts[j] = x
+            else:
+                # Reflex corner: round join around the corner, clockwise.
+                joins[i] = (ends[i], float(np.tan(turn / 4.0)))
+        for i in range(S):
+            verts.append(starts[i])
+            if is_arc[i]:
+                c = centre[i]
+                a0 = np.arctan2(starts[i][1] - c[1], starts[i][0] - c[0])
+                a1 = np.arctan2(ends[i][1] - c[1], ends[i][0] - c[0])
+                sweep = np.mod((a1 - a0) * np.sign(theta[i]), 2 * np.pi) * np.sign(theta[i])
+                if abs(abs(theta[i]) - 2 * np.pi) < 1e-9 and abs(sweep) < 1e-9:
+                    sweep = theta[i]
+                # A trimmed arc whose sweep flipped around has been eaten by the corner: self-intersection.
+                if abs(sweep) > abs(theta[i]) + 1e-9:
+                    raise InputError(
+                        f"inward offset of {d * 1e3:.3f} mm self-intersects at the arc from {_fmt_mm(a[i])} "
+                        f"to {_fmt_mm(b[i])}{where}"
+                    )
+                bulges.append(float(np.tan(sweep / 4.0)))
+            else:
+                if np.dot(ends[i] - starts[i], u[i]) <= 0.0 and clen[i] > 0:
+                    raise InputError(
+                        f"inward offset of {d * 1e3:.3f} mm self-intersects at the line from {_fmt_mm(a[i])} to "
+                        f"{_fmt_mm(b[i])}: it is shorter than the offset corners need{where}"
+                    )
+                bulges.append(0.0)
+            if i in joins:
+                # The round join runs from this segment's end to the next one's start.
+                verts.append(joins[i][0])
+                bulges.append(joins[i][1])
+        out = Contour(np.array(verts), np.array(bulges), True, self.sources)
+        hits = polyline_self_intersections(out.flatten(chord_tol), closed=True)
+        if hits.shape[0]:
+            raise InputError(
+                f"inward offset of {d * 1e3:.3f} mm self-intersects near {_fmt_mm(hits[0])}"
+                f"{f' (and {hits.shape[0] - 1} more places)' if hits.shape[0] > 1 else ''}: "
+                f"the contour has a neck or feature narrower than twice the offset{where}"
+            )
+        return out if ccw else out.reversed()
+
+
+def _seg_tangent(p: Array, centre: Array, theta: Array, is_arc: Array, u: Array, *, at_start: bool) -> Array:
+    """Unit tangents (S, 2) of the segments at their start (or end) points ``p``."""
+    rad = p - centre
+    perp = np.stack((-rad[:, 1], rad[:, 0]), axis=1) * np.sign(theta)[:, None]
+    n = np.linalg.norm(perp, axis=1, keepdims=True)
+    arc_t = perp / np.where(n > 0, n, 1.0)
+    return np.where(is_arc[:, None], np.nan_to_num(arc_t), u)
+
+
+def _intersect(a0, a1, arc_a, ca, ra, b0, b1, arc_b, cb, rb, near) -> Array | None:
+    """Intersection nearest ``near`` of two segments' carrier lines/circles (2D), or None."""
+    cands: list[Array] = []
+    if not arc_a and not arc_b:
+        da, db = a1 - a0, b1 - b0
+        den = _cross2(da, db)
+        if abs(den) < 1e-15:
+            return None
+        t = _cross2(b0 - a0, db) / den
+        return a0 + t * da
+    if arc_a and arc_b:
+        d = cb - ca
+        L = np.linalg.norm(d)
+        if L < 1e-15 or L > ra + rb or L < abs(ra - rb):
+            return None
+        x = (L * L + ra * ra - rb * rb) / (2 * L)
+        h = np.sqrt(max(ra * ra - x * x, 0.0))
+        m = ca + x * d / L
+        perp = np.array([-d[1], d[0]]) / L
+        cands = [m + h * perp, m - h * perp]
+    else:
+        (p0, p1), (c, r) = ((a0, a1), (cb, rb)) if not arc_a else ((b0, b1), (ca, ra))
+        dv = p1 - p0
+        dd = np.dot(dv, dv)
+        if dd < 1e-30:
+            return None
+        f = p0 - c
+        bq = 2 * np.dot(f, dv)
+        cq = np.dot(f, f) - r * r
+        disc = bq * bq - 4 * dd * cq
+        if disc < 0:
+            return None
+        sq = np.sqrt(disc)
+        cands = [p0 + ((-bq + sq) / (2 * dd)) * dv, p0 + ((-bq - sq) / (2 * dd)) * dv]
+    return min(cands, key=lambda q: float(np.linalg.norm(q - near)))
+
+
+def polyline_self_intersections(points: ArrayLike, *, closed: bool, max_report: int = 20) -> Array:
+    """Points where a 2D polyline crosses itself (non-neighbouring segments), shape (K, 2), K <= ``max_report``.
+
+    Candidate segment pairs come from a k-d tree of midpoints (segments are first split to a bounded length,
+    so this stays O(N log N)); the crossing test is vectorised.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if closed:
+        p = np.vstack((p, p[:1]))
+    seg_len = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    if p.shape[0] < 4:
+        return np.zeros((0, 2))
+    cap = max(float(np.median(seg_len)) * 4.0, float(seg_len.sum()) / 5000.0)
+    n_sub = np.maximum(np.ceil(seg_len / cap), 1).astype(np.int64)
+    if (n_sub > 1).any():
+        idx = np.repeat(np.arange(len(seg_len)), n_sub)
+        start = np.concatenate(([0], np.cumsum(n_sub)[:-1]))
+        frac = (np.arange(idx.shape[0]) - np.repeat(start, n_sub)) / n_sub[idx]
+        p = np.vstack((p[idx] + frac[:, None] * (p[idx + 1] - p[idx]), p[-1:]))
+        seg_len = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    a, b = p[:-1], p[1:]
+    nseg = a.shape[0]
+    mid = 0.5 * (a + b)
+    pairs = cKDTree(mid).query_pairs(r=float(seg_len.max()) * 1.0000001, output_type="ndarray")
+    if pairs.shape[0] == 0:
+        return np.zeros((0, 2))
+    i, j = pairs[:, 0], pairs[:, 1]
+    adjacent = (np.abs(i - j) == 1) | (closed & (np.abs(i - j) == nseg - 1))
+    i, j = i[~adjacent], j[~adjacent]
+
+    def orient(p0, p1, q):
+        return np.sign(_cross2(p1 - p0, q - p0))
+
+    o1 = orient(a[i], b[i], a[j])
+    o2 = orient(a[i], b[i], b[j])
+    o3 = orient(a[j], b[j], a[i])
+    o4 = orient(a[j], b[j], b[i])
+    cross = (o1 * o2 < 0) & (o3 * o4 < 0)
+    if not cross.any():
+        return np.zeros((0, 2))
+    i, j = i[cross], j[cross]
+    da, db = b[i] - a[i], b[j] - a[j]
+    t = _cross2(a[j] - a[i], db) / _cross2(da, db)
+    hits = a[i] + t[:, None] * da
+    return hits[:max_report]
+
+
+# ---- chaining ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Gap:
+    """A gap between two free ends of chained entities larger than the gap tolerance (metres)."""
+
+    a: Array
+    b: Array
+    distance: float
+
+    def __str__(self) -> str:
+        return f"gap of {self.distance * 1e3:.3f} mm between {_fmt_mm(self.a)} and {_fmt_mm(self.b)}"
+
+
+@dataclass(frozen=True)
+class ChainResult:
+    """The contours found and every gap larger than the tolerance (between free ends)."""
+
+    contours: list[Contour]
+    gaps: list[Gap]
+    open_ends: Array
+
+
+def chain_pieces(pieces: list[Piece], gap_tol: float) -> ChainResult:
+    """Chain pieces end to end into ordered contours.
+
+    Ends closer than ``gap_tol`` (m) join (at their midpoint); order and direction in the file do not matter.
+    Closed pieces are contours of their own. Every free end is reported with the nearest other free end as a
+    :class:`Gap`. Three or more ends meeting at one place (a branch) raise InputError naming the place.
+    """
+    contours: list[Contour] = []
+    opens = []
+    for pc in pieces:
+        if pc.closed:
+            contours.append(Contour(pc.vertices, pc.bulges, True, (pc.where,)))
+        elif pc.vertices.shape[0] >= 2:
+            if np.linalg.norm(pc.vertices[-1] - pc.vertices[0]) <= gap_tol and pc.vertices.shape[0] > 2:
+                # An open entity whose ends meet (e.g. an unflagged closed polyline) is a closed contour.
+                v = pc.vertices[:-1].copy()
+                v[0] = 0.5 * (pc.vertices[0] + pc.vertices[-1])
+                contours.append(Contour(v, pc.bulges, True, (pc.where,)))
+            elif np.linalg.norm(pc.vertices[-1] - pc.vertices[0]) > gap_tol or np.abs(pc.bulges).max() > 0:
+                opens.append(pc)
+    gaps: list[Gap] = []
+    if not opens:
+        return ChainResult(contours, gaps, np.zeros((0, 2)))
+    P = len(opens)
+    ends = np.empty((2 * P, 2))
+    ends[0::2] = [pc.vertices[0] for pc in opens]
+    ends[1::2] = [pc.vertices[-1] for pc in opens]
+    pairs = cKDTree(ends).query_pairs(r=gap_tol, output_type="ndarray")
+    pairs = pairs[(pairs[:, 0] // 2) != (pairs[:, 1] // 2)]
+    degree = np.bincount(pairs.ravel(), minlength=2 * P)
+    if (degree > 1).any():
+        k = int(np.flatnonzero(degree > 1)[0])
+        names = sorted({opens[int(e) // 2].where for e in pairs[(pairs == k).any(axis=1)].ravel()})
+        raise InputError(
+            f"{int(degree[k]) + 1} entity ends meet at {_fmt_mm(ends[k])} (a branch): the bead cannot be chained "
+            f"unambiguously; entities {', '.join(names)}"
+        )
+    partner = np.full(2 * P, -1, dtype=np.int64)
+    partner[pairs[:, 0]] = pairs[:, 1]
+    partner[pairs[:, 1]] = pairs[:, 0]
+    free = np.flatnonzero(partner < 0)
+    if free.shape[0]:
+        if free.shape[0] >= 2:
+            dist, nn = cKDTree(ends[free]).query(ends[free], k=2)
+            seen: set[tuple[int, int]] = set()
+            for a_i, (d_ab, b_i) in enumerate(zip(dist[:, 1], nn[:, 1], strict=True)):
+                key = (min(a_i, int(b_i)), max(a_i, int(b_i)))
+                if key in seen:
+                    continue
+                seen.add(key)
+                gaps.append(Gap(ends[free[a_i]].copy(), ends[free[int(b_i)]].copy(), float(d_ab)))
+    visited = np.zeros(P, dtype=bool)
+    partner_l = partner.tolist()
+
+    def walk(first_piece: int, enter_end: int) -> tuple[list[int], list[bool], bool]:
+        order, flips = [], []
+        piece, end = first_piece, enter_end
+        while True:
+            visited[piece] = True
+            order.append(piece)
+            flips.append(end == 1)
+            leave = 2 * piece + (1 - end)
+            nxt = partner_l[leave]
+            if nxt < 0:
+                return order, flips, False
+            piece, end = nxt // 2, nxt % 2
+            if piece == first_piece:
+                return order, flips, True
+            if visited[piece]:  # pragma: no cover - cannot happen with degree <= 1
+                return order, flips, False
+
+    chains = []
+    for e in free.tolist():
+        if not visited[e // 2]:
+            chains.append(walk(e // 2, e % 2))
+    for piece in range(P):
+        if not visited[piece]:
+            chains.append(walk(piece, 0))
+    for order, flips, closed in chains:
+        vs, bs = [], []
+        for piece, flip in zip(order, flips, strict=True):
+            pc = opens[piece]
+            v, b = (pc.vertices[::-1], -pc.bulges[::-1]) if flip else (pc.vertices, pc.bulges)
+            vs.append(v[:-1])
+            bs.append(b)
+        last = opens[order[-1]]
+        last_v = last.vertices[0] if flips[-1] else last.vertices[-1]
+        v = np.concatenate(vs + ([] if closed else [last_v[None, :]]))
+        # Joints: the mean of the two ends that met (they differ by less than gap_tol).
+        heads = np.array(
+            [opens[p].vertices[-1] if f else opens[p].vertices[0] for p, f in zip(order, flips, strict=True)]
+        )
+        tails = np.array(
+            [opens[p].vertices[0] if f else opens[p].vertices[-1] for p, f in zip(order, flips, strict=True)]
+        )
+        starts = np.concatenate(([0], np.cumsum([x.shape[0] for x in vs])[:-1]))
+        joint_at = starts[1:] if not closed else starts
+        prev_tail = tails[:-1] if not closed else np.roll(tails, 1, axis=0)
+        own_head = heads[1:] if not closed else heads
+        v[joint_at] = 0.5 * (prev_tail + own_head)
+        contours.append(Contour(v, np.concatenate(bs), closed, tuple(opens[p].where for p in order)))
+    return ChainResult(contours, gaps, ends[free])

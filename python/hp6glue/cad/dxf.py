@@ -1,0 +1,316 @@
+"""DXF reading with ezdxf: the curve entities of one layer as metre-valued 2D pieces in the work frame W.
+
+Supported: LINE, ARC, CIRCLE, LWPOLYLINE (bulges), POLYLINE (2D with bulges, 3D), SPLINE, ELLIPSE, and
+INSERT / MINSERT (block references exploded with their transforms; entities on layer "0" inside a block
+take the layer of the reference, as in CAD). Arcs stay exact (bulges); splines and ellipses are flattened by
+ezdxf within the chord tolerance. Points (POINT, or the centre of a CIRCLE / the insertion point of an INSERT)
+on a marker layer are read as start markers.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InputError
+from .contour import Piece
+
+__all__ = ["UNIT_NAMES", "DxfLayer", "read_dxf_layer", "unit_factor"]
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+# DXF $INSUNITS codes -> metres (the codes of the DXF reference).
+_INSUNITS_M = {
+    1: 0.0254,  # inches
+    2: 0.3048,  # feet
+    3: 1609.344,  # miles
+    4: 1e-3,  # millimetres
+    5: 1e-2,  # centimetres
+    6: 1.0,  # metres
+    7: 1e3,  # kilometres
+    8: 2.54e-8,  # microinches
+    9: 2.54e-5,  # mils
+    10: 0.9144,  # yards
+    13: 1e-6,  # micrometres
+    14: 0.1,  # decimetres
+}
+UNIT_NAMES = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "dm": 0.1, "um": 1e-6, "in": 0.0254, "ft": 0.3048}
+
+
+def unit_factor(units: str | float | None, insunits: int, path: str) -> tuple[float, str]:
+    """Metres per drawing unit and how it was decided.
+
+    A declared ``units`` (name or factor) wins over ``$INSUNITS``; a unitless drawing without a declared unit
+    is an error, since guessing mm against inches is a factor of 25.4 on the robot.
+    """
+    if units is not None:
+        if isinstance(units, str):
+            key = units.strip().lower()
+            if key not in UNIT_NAMES:
+                raise InputError(f"unknown unit {units!r}; use one of {', '.join(UNIT_NAMES)}", field="units")
+            f, how = UNIT_NAMES[key], f"declared units={key}"
+        else:
+            f, how = float(units), f"declared factor {float(units)} m/unit"
+            if not f > 0:
+                raise InputError(f"unit factor must be > 0, got {units}", field="units")
+        if insunits in _INSUNITS_M and not math.isclose(_INSUNITS_M[insunits], f):
+            log.warning(
+                "%s: $INSUNITS=%d (%g m) overridden by %s", path, insunits, _INSUNITS_M[insunits], how
+            )
+        return f, how
+    if insunits in _INSUNITS_M:
+        return _INSUNITS_M[insunits], f"$INSUNITS={insunits}"
+    raise InputError(
+        f"the drawing declares no length unit ($INSUNITS={insunits}); give units='mm' (or 'm', 'in', ...)",
+        path=path,
+        field="$INSUNITS",
+    )
+
+
+@dataclass
+class DxfLayer:
+    """What was read from one DXF for the bead layer (metres, W frame)."""
+
+    path: str
+    layer: str
+    unit_factor: float
+    unit_source: str
+    pieces: list[Piece]
+    markers: Array
+    layers: list[str]
+    ignored: dict[str, int] = field(default_factory=dict)
+
+
+def _planar(extrusion, what: str, path: str) -> float:
+    """+1 or -1: the sign of the entity's OCS z axis, which must be parallel to W's z."""
+    ez = extrusion
+    n = math.sqrt(ez[0] ** 2 + ez[1] ** 2 + ez[2] ** 2)
+    if n == 0 or abs(abs(ez[2] / n) - 1.0) > 1e-9:
+        raise InputError(
+            f"{what} lies in a plane tilted to the x-y plane (extrusion {tuple(round(v, 6) for v in ez)}); "
+            "bead contours must be drawn in the x-y plane",
+            path=path,
+        )
+    return 1.0 if ez[2] > 0 else -1.0
+
+
+def _full_circle(cx: float, cy: float, r: float, sign: float) -> tuple[Array, Array]:
+    v = np.array([[cx + r, cy], [cx - r, cy]])
+    return v, np.array([sign, sign])
+
+
+def _entity_pieces(e, scale: float, tol_units: float, path: str, out: list[Piece], counts: Counter) -> None:
+    """Append the pieces of one (already exploded) entity; counts ignored types."""
+    kind = e.dxftype()
+    where = f"{kind} #{e.dxf.handle}" if e.dxf.hasattr("handle") and e.dxf.handle else kind
+    if kind == "LINE":
+        s, t = e.dxf.start, e.dxf.end
+        v = np.array([[s[0], s[1]], [t[0], t[1]]]) * scale
+        if np.linalg.norm(v[1] - v[0]) > 0:
+            out.append(Piece(v, np.zeros(1), False, where))
+    elif kind == "ARC":
+        sign = _planar(e.dxf.extrusion, where, path)
+        sweep = (e.dxf.end_angle - e.dxf.start_angle) % 360.0
+        if sweep == 0.0:
+            c = e.ocs().to_wcs(e.dxf.center)
+            v, b = _full_circle(c[0] * scale, c[1] * scale, e.dxf.radius * scale, 1.0)
+            out.append(Piece(v, b, True, where))
+            return
+        p0, p1 = e.start_point, e.end_point
+        v = np.array([[p0[0], p0[1]], [p1[0], p1[1]]]) * scale
+        out.append(Piece(v, np.array([sign * math.tan(math.radians(sweep) / 4.0)]), False, where))
+    elif kind == "CIRCLE":
+        _planar(e.dxf.extrusion, where, path)
+        c = e.ocs().to_wcs(e.dxf.center)
+        v, b = _full_circle(c[0] * scale, c[1] * scale, e.dxf.radius * scale, 1.0)
+        out.append(Piece(v, b, True, where))
+    elif kind == "LWPOLYLINE":
+        sign = _planar(e.dxf.extrusion, where, path)
+        pts = np.array(e.get_points("xyb"), dtype=np.float64).reshape(-1, 3)
+        if pts.shape[0] < 2:
+            return
+        xy = pts[:, :2]
+        if sign < 0 or e.dxf.elevation != 0:
+            ocs = e.ocs()
+            elev = e.dxf.elevation
+            xy = np.array([tuple(ocs.to_wcs((x, y, elev)))[:2] for x, y in xy])
+        bul = pts[:, 2] * sign
+        _poly_piece(xy * scale, bul, bool(e.closed), where, out)
+    elif kind == "POLYLINE":
+        if e.is_2d_polyline:
+            sign = _planar(e.dxf.extrusion, where, path)
+            verts = [v for v in e.vertices if not v.is_spline_frame_vertex]
+            if len(verts) < 2:
+                return
+            ocs = e.ocs()
+            loc = [ocs.to_wcs(v.dxf.location) if sign < 0 else v.dxf.location for v in verts]
+            xy = np.array([(p[0], p[1]) for p in loc], dtype=np.float64)
+            bul = np.array([v.dxf.bulge for v in verts], dtype=np.float64) * sign
+            _poly_piece(xy * scale, bul, bool(e.is_closed), where, out)
+        elif e.is_3d_polyline:
+            verts = [v for v in e.vertices if not v.is_spline_frame_vertex]
+            xy = np.array([(v.dxf.location[0], v.dxf.location[1]) for v in verts], dtype=np.float64)
+            if xy.shape[0] >= 2:
+                _poly_piece(xy * scale, np.zeros(xy.shape[0]), bool(e.is_closed), where, out)
+        else:
+            counts[f"{kind} (mesh)"] += 1
+    elif kind in ("SPLINE", "ELLIPSE"):
+        if kind == "SPLINE":
+            tool = e.construction_tool()
+            pts = list(tool.flattening(tol_units))
+            closed = bool(e.closed)
+        else:
+            pts = list(e.flattening(tol_units))
+            span = (e.dxf.end_param - e.dxf.start_param) % (2 * math.pi)
+            closed = span < 1e-12 or abs(span - 2 * math.pi) < 1e-12
+        xy = np.array([(p[0], p[1]) for p in pts], dtype=np.float64) * scale
+        if xy.shape[0] < 2:
+            return
+        if np.linalg.norm(xy[-1] - xy[0]) <= 1e-9 * max(1.0, float(np.abs(xy).max())):
+            closed = True
+        if closed and np.linalg.norm(xy[-1] - xy[0]) <= 1e-12 + 1e-9 * float(np.abs(xy).max()):
+            xy = xy[:-1]
+        keep = np.concatenate(([True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 0))
+        xy = xy[keep]
+        b = np.zeros(xy.shape[0] if closed else xy.shape[0] - 1)
+        out.append(Piece(xy, b, closed, where))
+    else:
+        counts[kind] += 1
+
+
+def _poly_piece(xy: Array, bulges: Array, closed: bool, where: str, out: list[Piece]) -> None:
+    """A polyline piece; drops zero-length segments (repeated vertices)."""
+    if closed and xy.shape[0] > 2 and np.linalg.norm(xy[-1] - xy[0]) == 0.0:
+        xy, bulges = xy[:-1], bulges[:-1]
+    nxt = np.roll(xy, -1, axis=0) if closed else xy[1:]
+    seglen = np.linalg.norm(nxt - xy[: nxt.shape[0]], axis=1)
+    keep_seg = seglen > 0
+    if not keep_seg.all():
+        keep_v = np.ones(xy.shape[0], dtype=bool)
+        keep_v[1:][~keep_seg[: xy.shape[0] - 1]] = False
+        xy = xy[keep_v]
+        bulges = bulges[keep_v]
+    if xy.shape[0] < 2:
+        return
+    b = bulges if closed else bulges[:-1]
+    out.append(Piece(xy, np.asarray(b, dtype=np.float64), closed and xy.shape[0] >= 2, where))
+
+
+def _walk(entities, parent_layer: str | None, depth: int = 0):
+    """Yield (entity, effective layer), exploding block references recursively."""
+    for e in entities:
+        layer = e.dxf.layer if e.dxf.hasattr("layer") else "0"
+        if parent_layer is not None and layer == "0":
+            layer = parent_layer
+        if e.dxftype() == "INSERT":
+            if depth > 32:
+                raise InputError("block references nested more than 32 deep (recursive block?)")
+            # The INSERT itself may be a start marker (a marker block): yield it, then its contents.
+            yield e, layer
+            for ins in e.multi_insert():
+                yield from _walk(ins.virtual_entities(), layer, depth + 1)
+        else:
+            yield e, layer
+
+
+def read_dxf_layer(
+    path: str | os.PathLike[str],
+    layer: str | list[str],
+    *,
+    units: str | float | None = None,
+    chord_tol: float = 5e-5,
+    marker_layer: str | None = None,
+) -> DxfLayer:
+    """Read the curves of ``layer`` (one name or several, case-insensitive) and the markers of ``marker_layer``.
+
+    Parameters
+    ----------
+    path : path-like
+        The DXF file.
+    layer : str or list of str
+        Layer(s) holding the bead (or glass edge) curves.
+    units : str or float, optional
+        Drawing unit ('mm', 'm', 'in', ...) or metres per unit; default from ``$INSUNITS``.
+    chord_tol : float
+        Flattening tolerance (m) for splines and ellipses.
+    marker_layer : str, optional
+        Layer of start markers (POINT entities, CIRCLE centres, INSERT insertion points).
+
+    Returns
+    -------
+    DxfLayer
+    """
+    import ezdxf
+
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise InputError("no such file", path=path)
+    try:
+        doc = ezdxf.readfile(path)
+    except ezdxf.DXFStructureError as exc:
+        raise InputError(f"not a readable DXF file ({exc})", path=path) from None
+    except (UnicodeDecodeError, ValueError, EOFError) as exc:
+        raise InputError(f"not a DXF file ({type(exc).__name__}: {exc})", path=path) from None
+    insunits = int(doc.header.get("$INSUNITS", 0) or 0)
+    scale, how = unit_factor(units, insunits, path)
+    tol_units = chord_tol / scale
+    wanted = {layer.lower()} if isinstance(layer, str) else {x.lower() for x in layer}
+    marker = marker_layer.lower() if marker_layer else None
+    pieces: list[Piece] = []
+    markers: list[tuple[float, float]] = []
+    counts: Counter = Counter()
+    used: Counter = Counter()
+    for e, lay in _walk(doc.modelspace(), None):
+        key = lay.lower()
+        used[lay] += 1
+        kind = e.dxftype()
+        if marker is not None and key == marker:
+            if kind == "POINT":
+                p = e.dxf.location
+            elif kind == "CIRCLE":
+                p = e.ocs().to_wcs(e.dxf.center)
+            elif kind == "INSERT":
+                p = e.dxf.insert
+                if e.dxf.hasattr("extrusion") and tuple(e.dxf.extrusion) != (0, 0, 1):
+                    p = e.ocs().to_wcs(p)
+            else:
+                continue
+            markers.append((p[0] * scale, p[1] * scale))
+            continue
+        if key not in wanted or kind == "INSERT":
+            continue
+        _entity_pieces(e, scale, tol_units, path, pieces, counts)
+    declared = [lay.dxf.name for lay in doc.layers]
+    existing = sorted(set(declared) | set(used), key=str.lower)
+    names = ", ".join(f"{n} ({used.get(n, 0)} entities)" for n in existing)
+    if not any(n.lower() in wanted for n in existing):
+        raise InputError(
+            f"no layer {sorted(wanted)} in the drawing; its layers are: {names}", path=path, field="layer"
+        )
+    if not pieces:
+        found = ", ".join(f"{k} x{v}" for k, v in counts.items()) or "nothing"
+        raise InputError(
+            f"layer {sorted(wanted)} holds no curve (LINE, ARC, CIRCLE, LWPOLYLINE, POLYLINE, SPLINE, ELLIPSE, "
+            f"INSERT); found {found}. Layers: {names}",
+            path=path,
+            field="layer",
+        )
+    if counts:
+        log.warning("%s: ignored on layer %s: %s", path, sorted(wanted), dict(counts))
+    return DxfLayer(
+        path=path,
+        layer="/".join(sorted(wanted)),
+        unit_factor=scale,
+        unit_source=how,
+        pieces=pieces,
+        markers=np.array(markers, dtype=np.float64).reshape(-1, 2),
+        layers=existing,
+        ignored=dict(counts),
+    )

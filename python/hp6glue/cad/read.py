@@ -1,0 +1,361 @@
+"""The CAD stage's entry point: DXF bead contours (or the glass mesh alone) -> list of BeadPath in W.
+
+Steps: read the layer (:mod:`.dxf`), chain entities into contours and report gaps (:mod:`.contour`),
+optionally offset the glass edge inward, choose direction and start, flatten within the chord tolerance,
+project onto the glass mesh (:mod:`.project`) refining until the 3D polyline is within the tolerance too.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InputError
+from .beadpath import BeadPath
+from .contour import Contour, chain_pieces
+from .dxf import read_dxf_layer
+from .project import GlassMesh, ProjectionMiss
+
+__all__ = ["START_RULES", "contours_from_dxf", "project_contour", "read_bead_path"]
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+START_RULES = ("min_x", "max_x", "min_y", "max_y", "file")
+
+
+def _fmt_mm(p: ArrayLike) -> str:
+    q = np.asarray(p, dtype=np.float64) * 1000.0
+    return "(" + ", ".join(f"{v:.3f}" for v in q) + ") mm"
+
+
+def _rule_point(contour: Contour, rule: str, chord_tol: float) -> Array:
+    """The contour point extreme by ``rule`` (ties within 1 um broken by the other axis, smaller first)."""
+    pts = contour.flatten(chord_tol)
+    axis = 0 if rule.endswith("x") else 1
+    sgn = 1.0 if rule.startswith("min") else -1.0
+    key = sgn * pts[:, axis]
+    cand = np.flatnonzero(key <= key.min() + 1e-6)
+    other = pts[cand, 1 - axis]
+    return pts[cand[int(np.argmin(other))]]
+
+
+def _choose_start(
+    contour: Contour,
+    start: str | Sequence[float],
+    markers: Array,
+    marker_max_distance: float,
+    chord_tol: float,
+    where: str,
+) -> Array | None:
+    """The 2D point the bead should start at (None: keep the file's start)."""
+    if isinstance(start, str):
+        if start == "file":
+            return None
+        if start == "marker":
+            if markers.shape[0] == 0:
+                raise InputError(f"start='marker' but the marker layer holds no POINT{where}", field="start")
+            dist = np.array([contour.nearest(m)[1] for m in markers])
+            k = int(np.argmin(dist))
+            if dist[k] > marker_max_distance:
+                raise InputError(
+                    f"the nearest start marker {_fmt_mm(markers[k])} is {dist[k] * 1e3:.3f} mm from the contour "
+                    f"(more than marker_max_distance={marker_max_distance * 1e3:.3f} mm){where}",
+                    field="start",
+                )
+            return markers[k]
+        if start not in START_RULES:
+            raise InputError(
+                f"unknown start {start!r}: use a rule {', '.join(START_RULES)}, 'marker', or a point (x, y) in m",
+                field="start",
+            )
+        return _rule_point(contour, start, chord_tol)
+    p = np.asarray(start, dtype=np.float64).reshape(-1)
+    if p.shape[0] < 2 or not np.isfinite(p[:2]).all():
+        raise InputError(f"start point must be (x, y) in metres, got {start!r}", field="start")
+    return p[:2]
+
+
+def contours_from_dxf(
+    dxf: str | os.PathLike[str],
+    layer: str | list[str] = "BEAD",
+    *,
+    units: str | float | None = None,
+    gap_tol: float = 1e-4,
+    require_closed: bool = True,
+    edge_offset: float | None = None,
+    direction: str = "ccw",
+    start: str | Sequence[float] = "min_y",
+    start_layer: str = "BEAD_START",
+    marker_max_distance: float = 0.02,
+    chord_tol: float = 5e-5,
+    view_direction: ArrayLike = (0.0, 0.0, -1.0),
+) -> tuple[list[Contour], dict]:
+    """Read, chain, offset, orient and start the bead contours of one DXF layer (2D, metres).
+
+    See :func:`read_bead_path` for the options. Returns the contours in bead order and provenance meta.
+    """
+    src = read_dxf_layer(dxf, layer, units=units, chord_tol=chord_tol, marker_layer=start_layer)
+    where = f" (layer {src.layer} of {src.path})"
+    chain = chain_pieces(src.pieces, gap_tol)
+    open_count = sum(not c.closed for c in chain.contours)
+    for g in chain.gaps:
+        log.warning("%s: %s%s", src.path, g, where)
+    if open_count and (require_closed or edge_offset is not None):
+        listed = "; ".join(str(g) for g in chain.gaps) or "; ".join(
+            f"free end at {_fmt_mm(p)}" for p in chain.open_ends
+        )
+        why = "an edge offset" if edge_offset is not None else "require_closed=True"
+        raise InputError(
+            f"{open_count} contour(s) are open but {why} needs closed ones (gap tolerance "
+            f"{gap_tol * 1e3:.3f} mm): {listed}",
+            path=src.path,
+            field="layer",
+        )
+    if direction not in ("ccw", "cw", "file"):
+        raise InputError(f"direction must be 'ccw', 'cw' or 'file', got {direction!r}", field="direction")
+    view = np.asarray(view_direction, dtype=np.float64)
+    # CCW as seen from the bead side, looking along the projection direction.
+    seen_sign = 1.0 if view[2] <= 0 else -1.0
+    out: list[Contour] = []
+    for c in chain.contours:
+        if edge_offset is not None:
+            c = c.offset_inward(edge_offset, chord_tol=chord_tol, where=where)
+        if c.closed:
+            if direction != "file":
+                want = 1.0 if direction == "ccw" else -1.0
+                if np.sign(c.signed_area()) * seen_sign != want:
+                    c = c.reversed()
+            p = _choose_start(c, start, src.markers, marker_max_distance, chord_tol, where)
+            if p is not None:
+                g, _ = c.nearest(p)
+                c = c.start_at(g)
+        else:
+            p = _choose_start(c, start, src.markers, marker_max_distance, chord_tol, where)
+            if p is not None:
+                ends = c.vertices[[0, -1]]
+                if np.linalg.norm(ends[1] - p) < np.linalg.norm(ends[0] - p):
+                    c = c.reversed()
+        out.append(c)
+    # Bead order: by start point, x then y (rounded to 1 um so round-off does not reorder).
+    out.sort(key=lambda c: (round(float(c.vertices[0, 0]), 6), round(float(c.vertices[0, 1]), 6)))
+    meta = {
+        "dxf": src.path,
+        "layer": src.layer,
+        "units": src.unit_source,
+        "unit_factor_m": src.unit_factor,
+        "gaps": [str(g) for g in chain.gaps],
+        "edge_offset_m": edge_offset,
+        "direction": direction,
+        "start": start if isinstance(start, str) else list(np.asarray(start, dtype=float)[:2]),
+    }
+    return out, meta
+
+
+def _wrap_mid(g: Array, total: float, closed: bool) -> Array:
+    """Midpoint parameters between consecutive samples (and from the last back to the first when closed)."""
+    nxt = np.append(g[1:], total) if closed else g[1:]
+    return 0.5 * (g[: nxt.shape[0]] + nxt)
+
+
+def project_contour(
+    contour: Contour,
+    glass: GlassMesh | None,
+    *,
+    chord_tol: float = 5e-5,
+    max_step: float = 0.02,
+    direction: ArrayLike = (0.0, 0.0, -1.0),
+    bead_index: int = 0,
+    meta: dict | None = None,
+    max_rounds: int = 12,
+) -> BeadPath:
+    """Sample a 2D contour within ``chord_tol`` and put it on the glass (or on z = 0 without a mesh).
+
+    Samples start at the contour's flattening (arcs within the tolerance, lines split to ``max_step``); then
+    every chord whose midpoint on the surface is farther than ``chord_tol`` from the chord's midpoint is split,
+    until none is (the surface's curvature bends straight DXF lines).
+    """
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    g = contour.flatten_parameters(chord_tol)
+    lengths = contour.segment_lengths()
+    # Split long segments so the first projection already follows the surface.
+    total = float(contour.n_segments)
+    nxt = np.append(g[1:], total) if contour.closed else g[1:]
+    seg = np.floor(g[: nxt.shape[0]]).astype(np.int64).clip(0, contour.n_segments - 1)
+    span_len = (nxt - g[: nxt.shape[0]]) * lengths[seg]
+    extra = np.maximum(np.ceil(span_len / max_step).astype(np.int64) - 1, 0)
+    if extra.any():
+        rep = np.repeat(np.arange(extra.shape[0]), extra)
+        k = np.arange(rep.shape[0]) - np.repeat(np.concatenate(([0], np.cumsum(extra)[:-1])), extra) + 1
+        add = g[rep] + (nxt[rep] - g[rep]) * k / (extra[rep] + 1)
+        g = np.sort(np.concatenate((g, add)))
+
+    def put(params: Array) -> tuple[Array, Array]:
+        xy = contour.evaluate(params)
+        if glass is None:
+            return np.column_stack((xy, np.zeros(xy.shape[0]))), np.broadcast_to(-d, (xy.shape[0], 3)).copy()
+        pts, nrm, faces = glass.project(xy, d)
+        miss = faces < 0
+        if miss.any():
+            idx = np.flatnonzero(miss)
+            runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+            spans = [f"{_fmt_mm(xy[r[0]])} .. {_fmt_mm(xy[r[-1]])}" for r in runs[:5]]
+            more = f" and {len(runs) - 5} more stretches" if len(runs) > 5 else ""
+            raise ProjectionMiss(
+                f"the bead path misses the glass mesh {glass.name} when projected along {tuple(d)}: "
+                f"{idx.shape[0]} of {xy.shape[0]} points, at {'; '.join(spans)}{more}"
+                f" (bead {bead_index}). Check the DXF and mesh units and that both are in the work frame",
+                xy[miss],
+            )
+        return pts, nrm
+
+    pts, nrm = put(g)
+    for _ in range(max_rounds if glass is not None else 0):
+        mids = _wrap_mid(g, total, contour.closed)
+        mp, mn = put(mids)
+        other = np.vstack((pts[1:], pts[:1])) if contour.closed else pts[1:]
+        dev = np.linalg.norm(mp - 0.5 * (pts[: other.shape[0]] + other), axis=1)
+        bad = dev > chord_tol
+        if not bad.any():
+            break
+        g = np.concatenate((g, mids[bad]))
+        order = np.argsort(g, kind="stable")
+        g = g[order]
+        pts = np.vstack((pts, mp[bad]))[order]
+        nrm = np.vstack((nrm, mn[bad]))[order]
+    seg_index = np.floor(g).astype(np.int64).clip(0, contour.n_segments - 1)
+    return BeadPath.from_points(
+        pts,
+        nrm,
+        closed=contour.closed,
+        bead_index=bead_index,
+        segment_index=seg_index,
+        source=contour,
+        meta=dict(meta or {}),
+    )
+
+
+def read_bead_path(
+    dxf: str | os.PathLike[str] | None = None,
+    mesh: str | os.PathLike[str] | GlassMesh | None = None,
+    layer: str | list[str] = "BEAD",
+    **options,
+) -> list[BeadPath]:
+    """Bead paths in the work frame W from a DXF layer projected onto the glass mesh, or from the mesh alone.
+
+    Parameters
+    ----------
+    dxf : path-like, optional
+        The drawing. Without it the bead follows the glass mesh's outer top edge, ``edge_offset`` inside.
+    mesh : path-like or GlassMesh, optional
+        The glass (STL, OBJ, PLY, glTF...) in W. Without it the path lies in the DXF plane z = 0 with normals
+        against ``project_direction``.
+    layer : str or list of str
+        DXF layer(s) of the bead contours (or of the glass edge with ``edge_offset``). Default "BEAD".
+    **options
+        units : str or float -- drawing unit, overriding ``$INSUNITS`` (a unitless drawing needs it).
+        mesh_units : str or float -- unit of the mesh file (default "m").
+        T_work_mesh : (4, 4) -- pose of the mesh file's frame in W (default identity).
+        gap_tol : float -- ends closer than this (m) join (default 1e-4 = 0.1 mm); larger gaps are reported.
+        require_closed : bool -- every contour must be closed (default True); else open beads are allowed.
+        edge_offset : float -- the layer holds the glass edge: offset it inward by this (m) (in the DXF plane;
+            along the surface for the mesh-only path). Required without a DXF.
+        direction : "ccw" | "cw" | "file" -- travel direction of closed beads as seen from the bead side
+            (default "ccw").
+        start : "min_y" | "max_y" | "min_x" | "max_x" | "marker" | "file" | (x, y) -- where closed beads start
+            (and which end open ones start from): the extreme point by a rule (default "min_y", ties to the
+            smaller other coordinate), the nearest start marker, the file's order, or the point nearest (x, y) m.
+        start_layer : str -- layer of start markers (POINTs), default "BEAD_START".
+        marker_max_distance : float -- a marker must be this close to its contour (m, default 0.02).
+        chord_tol : float -- flattening and 3D chord tolerance (m, default 5e-5 = 0.05 mm).
+        max_step : float -- longest sample spacing before refinement (m, default 0.02).
+        project_direction : (3,) -- direction from the bead side into the glass (default (0, 0, -1)).
+        crease_angle_deg : float -- faces meeting at more than this do not share normals (default 30).
+
+    Returns
+    -------
+    list of BeadPath
+        One per contour (bead), in bead order (by start point x, then y).
+
+    Raises
+    ------
+    InputError
+        Unreadable file, missing or empty layer (the message lists the layers), open contours where closed ones
+        are required (with every gap and its place), an offset that self-intersects, a projection that misses
+        the mesh (with the places).
+    """
+    known = {
+        "units", "mesh_units", "T_work_mesh", "gap_tol", "require_closed", "edge_offset", "direction", "start",
+        "start_layer", "marker_max_distance", "chord_tol", "max_step", "project_direction", "crease_angle_deg",
+    }  # fmt: skip
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise InputError(f"unknown option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    chord_tol = float(options.get("chord_tol", 5e-5))
+    if not chord_tol > 0:
+        raise InputError(f"chord_tol must be > 0, got {chord_tol}", field="chord_tol")
+    direction = np.asarray(options.get("project_direction", (0.0, 0.0, -1.0)), dtype=np.float64)
+    if direction.shape != (3,) or not np.linalg.norm(direction) > 0:
+        raise InputError(
+            f"project_direction must be a non-zero 3-vector, got {direction}", field="project_direction"
+        )
+    direction = direction / np.linalg.norm(direction)
+    glass: GlassMesh | None
+    if mesh is None or isinstance(mesh, GlassMesh):
+        glass = mesh
+    else:
+        glass = GlassMesh.load(
+            mesh,
+            units=options.get("mesh_units", "m"),
+            T_work_mesh=options.get("T_work_mesh"),
+            crease_angle_deg=float(options.get("crease_angle_deg", 30.0)),
+        )
+    if dxf is None:
+        if glass is None:
+            raise InputError("read_bead_path needs a DXF, a mesh, or both")
+        from .mesh_path import bead_from_mesh
+
+        if options.get("edge_offset") is None:
+            raise InputError(
+                "without a DXF the bead follows the mesh edge: give edge_offset (m)", field="edge_offset"
+            )
+        return bead_from_mesh(
+            glass,
+            float(options["edge_offset"]),
+            view_direction=direction,
+            direction=options.get("direction", "ccw"),
+            start=options.get("start", "min_y"),
+            chord_tol=chord_tol,
+        )
+    contours, meta = contours_from_dxf(
+        dxf,
+        layer,
+        units=options.get("units"),
+        gap_tol=float(options.get("gap_tol", 1e-4)),
+        require_closed=bool(options.get("require_closed", True)),
+        edge_offset=options.get("edge_offset"),
+        direction=options.get("direction", "ccw"),
+        start=options.get("start", "min_y"),
+        start_layer=options.get("start_layer", "BEAD_START"),
+        marker_max_distance=float(options.get("marker_max_distance", 0.02)),
+        chord_tol=chord_tol,
+        view_direction=direction,
+    )
+    meta["mesh"] = None if glass is None else glass.name
+    return [
+        project_contour(
+            c,
+            glass,
+            chord_tol=chord_tol,
+            max_step=float(options.get("max_step", 0.02)),
+            direction=direction,
+            bead_index=i,
+            meta=meta,
+        )
+        for i, c in enumerate(contours)
+    ]
