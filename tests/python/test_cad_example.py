@@ -14,6 +14,7 @@ import pytest
 import trimesh
 
 from hp6glue.cad import BeadPath, example_window, read_bead_path
+from hp6glue.errors import InputError
 
 
 @pytest.fixture(scope="module")
@@ -106,3 +107,26 @@ def test_edge_layer_with_offset_is_within_a_tenth_of_a_millimetre(example):
     d = distance_to_outline(xu, info["outline_blank"])
     # The offset is taken in the DXF plane: on the bent glass it grows with the slope (1/cos 6.4 deg here).
     assert d.min() > info["edge_offset_m"] - 1e-6 and d.max() < info["edge_offset_m"] + 1e-4
+
+
+def test_mesh_only_bead_keeps_the_edge_distance_along_the_surface(example):
+    files, info = example
+    bead = read_bead_path(mesh=files["mesh"], edge_offset=info["edge_offset_m"])[0]
+    assert bead.closed and bead.meta["source"] == "mesh"
+    xu, rho = _blank(bead.points, info["bend_radius_m"])
+    assert np.abs(rho - info["bend_radius_m"]).max() < 1e-5
+    d = distance_to_outline(xu, info["outline_blank"])
+    assert np.abs(d - info["edge_offset_m"]).max() < 1e-4
+    # Counter-clockwise seen from the bead side, starting at the lowest point (rule min_y).
+    area = 0.5 * np.sum(
+        bead.points[:, 0] * np.roll(bead.points[:, 1], -1)
+        - np.roll(bead.points[:, 0], -1) * bead.points[:, 1]
+    )
+    assert area > 0
+    assert bead.points[0, 1] <= bead.points[:, 1].min() + 1e-6
+    # The same bead as the DXF's BEAD layer: lengths agree to 0.1 mm.
+    dxf_bead = read_bead_path(files["dxf"], files["mesh"])[0]
+    assert abs(bead.length - dxf_bead.length) < 1e-4
+    # An offset larger than the corner radii (40 mm) turns back on itself.
+    with pytest.raises(InputError, match="self-intersects"):
+        read_bead_path(mesh=files["mesh"], edge_offset=0.05)

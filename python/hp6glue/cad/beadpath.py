@@ -51,7 +51,7 @@ def polyline_tangents(points: ArrayLike, closed: bool) -> Array:
 
     The tangent at ``P_i`` of the circle through ``P_{i-1}, P_i, P_{i+1}`` is proportional to
     ``(|b|/|a|) a + (|a|/|b|) b`` with ``a = P_i - P_{i-1}``, ``b = P_{i+1} - P_i``. The ends of an open path
-    use the same circle: the chord's direction is the mean of its end tangents.
+    use the same circle: the end tangent is the neighbour's reflected across the chord.
 
     Parameters
     ----------
@@ -72,8 +72,9 @@ def polyline_tangents(points: ArrayLike, closed: bool) -> Array:
     lb = np.where(lb > 0, lb, 1.0)
     t = _unit(a * (lb / la) + b * (la / lb))
     if not closed and p.shape[0] >= 3:
-        t[0] = _unit(2.0 * _unit(p[1] - p[0]) - t[1])
-        t[-1] = _unit(2.0 * _unit(p[-1] - p[-2]) - t[-2])
+        # On a circle the chord bisects the end tangents: reflect the neighbour's tangent across the chord.
+        for end, nb, c in ((0, 1, _unit(p[1] - p[0])), (-1, -2, _unit(p[-1] - p[-2]))):
+            t[end] = _unit(2.0 * np.dot(c, t[nb]) * c - t[nb])
     elif not closed:
         t[:] = _unit(p[1] - p[0])
     return t

@@ -41,6 +41,8 @@ _INSUNITS_M = {
     13: 1e-6,  # micrometres
     14: 0.1,  # decimetres
 }
+# POLYLINE vertex flag of spline-frame control points (not on the curve).
+_SPLINE_FRAME = 16
 UNIT_NAMES = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "dm": 0.1, "um": 1e-6, "in": 0.0254, "ft": 0.3048}
 
 
@@ -146,7 +148,7 @@ def _entity_pieces(e, scale: float, tol_units: float, path: str, out: list[Piece
     elif kind == "POLYLINE":
         if e.is_2d_polyline:
             sign = _planar(e.dxf.extrusion, where, path)
-            verts = [v for v in e.vertices if not v.is_spline_frame_vertex]
+            verts = [v for v in e.vertices if not v.dxf.flags & _SPLINE_FRAME]
             if len(verts) < 2:
                 return
             ocs = e.ocs()
@@ -155,7 +157,7 @@ def _entity_pieces(e, scale: float, tol_units: float, path: str, out: list[Piece
             bul = np.array([v.dxf.bulge for v in verts], dtype=np.float64) * sign
             _poly_piece(xy * scale, bul, bool(e.is_closed), where, out)
         elif e.is_3d_polyline:
-            verts = [v for v in e.vertices if not v.is_spline_frame_vertex]
+            verts = [v for v in e.vertices if not v.dxf.flags & _SPLINE_FRAME]
             xy = np.array([(v.dxf.location[0], v.dxf.location[1]) for v in verts], dtype=np.float64)
             if xy.shape[0] >= 2:
                 _poly_piece(xy * scale, np.zeros(xy.shape[0]), bool(e.is_closed), where, out)
@@ -256,7 +258,7 @@ def read_dxf_layer(
         doc = ezdxf.readfile(path)
     except ezdxf.DXFStructureError as exc:
         raise InputError(f"not a readable DXF file ({exc})", path=path) from None
-    except (UnicodeDecodeError, ValueError, EOFError) as exc:
+    except (OSError, UnicodeDecodeError, ValueError, EOFError) as exc:
         raise InputError(f"not a DXF file ({type(exc).__name__}: {exc})", path=path) from None
     insunits = int(doc.header.get("$INSUNITS", 0) or 0)
     scale, how = unit_factor(units, insunits, path)
