@@ -29,11 +29,15 @@ __all__ = [
     "UnreachableError",
     "ValidationError",
     "Robot",
+    "BeadPath",
+    "read_bead_path",
 ]
 
 # Public names provided by submodules, resolved lazily (PEP 562).
 _LAZY = {
     "Robot": ("hp6glue.robot", "Robot"),
+    "BeadPath": ("hp6glue.cad", "BeadPath"),
+    "read_bead_path": ("hp6glue.cad", "read_bead_path"),
 }
 
 

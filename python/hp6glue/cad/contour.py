@@ -20,7 +20,7 @@ __all__ = [
     "ChainResult",
     "Contour",
     "Gap",
-    "Piece",
+    "PieceSet",
     "chain_pieces",
     "polyline_self_intersections",
 ]
@@ -39,18 +39,61 @@ def _fmt_mm(p: ArrayLike) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in q) + ") mm"
 
 
-@dataclass(frozen=True)
-class Piece:
-    """One drawing entity as an open or closed bulge polyline (metres), before chaining.
+class PieceSet:
+    """The drawing's entities as bulge polylines (metres) before chaining, stored flat for speed.
 
-    ``bulges`` has ``len(vertices) - 1`` entries when open, ``len(vertices)`` when closed.
-    ``where`` names the source entity (handle and type) for error messages.
+    Piece ``i`` has the vertices ``vertices[start[i] : start[i] + count[i]]``; ``bulges[k]`` belongs to the
+    segment from vertex ``k`` to ``k + 1`` of the same piece (and, for a closed piece, its last vertex's bulge
+    closes it). ``where[i]`` names the source entity (type and handle) for messages.
     """
 
-    vertices: Array
-    bulges: Array
-    closed: bool
-    where: str = ""
+    def __init__(self) -> None:
+        self._xy: list[float] = []
+        self._b: list[float] = []
+        self._count: list[int] = []
+        self._closed: list[bool] = []
+        self.where: list[str] = []
+        self._frozen = False
+
+    def add_segment(self, x0: float, y0: float, x1: float, y1: float, bulge: float, where: str) -> None:
+        """One line (bulge 0) or arc from (x0, y0) to (x1, y1)."""
+        self._xy += (x0, y0, x1, y1)
+        self._b += (bulge, 0.0)
+        self._count.append(2)
+        self._closed.append(False)
+        self.where.append(where)
+
+    def add(self, xy: Array, bulges: Array, closed: bool, where: str) -> None:
+        """A polyline piece: ``xy`` (K, 2); ``bulges`` (K,) (the last one used only when closed)."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        b = np.zeros(xy.shape[0]) if bulges is None else np.asarray(bulges, dtype=np.float64).reshape(-1)
+        if b.shape[0] == xy.shape[0] - 1:
+            b = np.append(b, 0.0)
+        self._xy += xy.ravel().tolist()
+        self._b += b.tolist()
+        self._count.append(xy.shape[0])
+        self._closed.append(bool(closed))
+        self.where.append(where)
+
+    def freeze(self) -> None:
+        self.vertices = np.array(self._xy, dtype=np.float64).reshape(-1, 2)
+        self.bulges = np.array(self._b, dtype=np.float64)
+        self.count = np.array(self._count, dtype=np.int64)
+        self.start = np.concatenate(([0], np.cumsum(self.count)[:-1])).astype(np.int64)
+        self.closed = np.array(self._closed, dtype=bool)
+        self._frozen = True
+
+    def __len__(self) -> int:
+        return len(self._count)
+
+    def piece(self, i: int) -> tuple[Array, Array, bool]:
+        """Vertices, bulges (per segment) and closed flag of piece ``i``."""
+        if not self._frozen:
+            self.freeze()
+        s, c = int(self.start[i]), int(self.count[i])
+        v = self.vertices[s : s + c]
+        b = self.bulges[s : s + c] if self.closed[i] else self.bulges[s : s + c - 1]
+        return v, b, bool(self.closed[i])
 
 
 @dataclass(frozen=True, eq=False)
@@ -475,58 +518,79 @@ class ChainResult:
     open_ends: Array
 
 
-def chain_pieces(pieces: list[Piece], gap_tol: float) -> ChainResult:
+def chain_pieces(pieces: PieceSet, gap_tol: float) -> ChainResult:
     """Chain pieces end to end into ordered contours.
 
     Ends closer than ``gap_tol`` (m) join (at their midpoint); order and direction in the file do not matter.
     Closed pieces are contours of their own. Every free end is reported with the nearest other free end as a
     :class:`Gap`. Three or more ends meeting at one place (a branch) raise InputError naming the place.
     """
+    pieces.freeze()
+    V, B, start, count = pieces.vertices, pieces.bulges, pieces.start, pieces.count
+    first, last = V[start], V[start + count - 1]
+    # Chord length of each piece (a lower bound of its length) to tell small pieces from loops.
+    seg = np.linalg.norm(np.diff(V, axis=0), axis=1)
+    chord_sum = np.zeros(len(pieces))
+    multi = count > 2
+    if multi.any():
+        cs = np.concatenate(([0.0], np.cumsum(seg)))
+        chord_sum = cs[start + count - 1] - cs[start]
+    self_closed = (
+        ~pieces.closed
+        & multi
+        & (chord_sum > 10 * gap_tol)
+        & (np.linalg.norm(last - first, axis=1) <= gap_tol)
+    )
     contours: list[Contour] = []
-    opens = []
-    for pc in pieces:
-        if pc.closed:
-            contours.append(Contour(pc.vertices, pc.bulges, True, (pc.where,)))
-        elif pc.vertices.shape[0] >= 2:
-            if np.linalg.norm(pc.vertices[-1] - pc.vertices[0]) <= gap_tol and pc.vertices.shape[0] > 2:
-                # An open entity whose ends meet (e.g. an unflagged closed polyline) is a closed contour.
-                v = pc.vertices[:-1].copy()
-                v[0] = 0.5 * (pc.vertices[0] + pc.vertices[-1])
-                contours.append(Contour(v, pc.bulges, True, (pc.where,)))
-            elif np.linalg.norm(pc.vertices[-1] - pc.vertices[0]) > gap_tol or np.abs(pc.bulges).max() > 0:
-                opens.append(pc)
+    for i in np.flatnonzero(pieces.closed | self_closed).tolist():
+        v, b, closed = pieces.piece(i)
+        if not closed:
+            # An open entity whose ends meet (e.g. an unflagged closed polyline) is a closed contour.
+            v = v[:-1].copy()
+            v[0] = 0.5 * (first[i] + last[i])
+        contours.append(Contour(v, b, True, (pieces.where[i],)))
+    opens = np.flatnonzero(~(pieces.closed | self_closed))
     gaps: list[Gap] = []
-    if not opens:
+    P = opens.shape[0]
+    if P == 0:
         return ChainResult(contours, gaps, np.zeros((0, 2)))
-    P = len(opens)
     ends = np.empty((2 * P, 2))
-    ends[0::2] = [pc.vertices[0] for pc in opens]
-    ends[1::2] = [pc.vertices[-1] for pc in opens]
-    pairs = cKDTree(ends).query_pairs(r=gap_tol, output_type="ndarray")
-    pairs = pairs[(pairs[:, 0] // 2) != (pairs[:, 1] // 2)]
-    degree = np.bincount(pairs.ravel(), minlength=2 * P)
-    if (degree > 1).any():
-        k = int(np.flatnonzero(degree > 1)[0])
-        names = sorted({opens[int(e) // 2].where for e in pairs[(pairs == k).any(axis=1)].ravel()})
-        raise InputError(
-            f"{int(degree[k]) + 1} entity ends meet at {_fmt_mm(ends[k])} (a branch): the bead cannot be chained "
-            f"unambiguously; entities {', '.join(names)}"
-        )
+    ends[0::2] = first[opens]
+    ends[1::2] = last[opens]
     partner = np.full(2 * P, -1, dtype=np.int64)
-    partner[pairs[:, 0]] = pairs[:, 1]
-    partner[pairs[:, 1]] = pairs[:, 0]
+    if P >= 2:
+        # Each end joins the nearest end of another entity when that one's nearest is it too (mutual nearest
+        # neighbours) and they are within the tolerance: entities shorter than the tolerance still chain.
+        k = min(4, 2 * P)
+        dist, nn = cKDTree(ends).query(ends, k=k)
+        own = np.arange(2 * P)[:, None] // 2
+        dist = np.where(nn // 2 == own, np.inf, dist)
+        order = np.argsort(dist, axis=1, kind="stable")
+        d1 = np.take_along_axis(dist, order[:, :1], axis=1)[:, 0]
+        n1 = np.take_along_axis(nn, order[:, :1], axis=1)[:, 0]
+        d2 = np.take_along_axis(dist, order[:, 1:2], axis=1)[:, 0]
+        # A branch: a third end about as close as the partner (three or more ends meeting at one place).
+        branch = (d1 <= gap_tol) & (d2 <= gap_tol) & (d2 <= np.maximum(4.0 * d1, 1e-9))
+        if branch.any():
+            b = int(np.flatnonzero(branch)[0])
+            near = np.flatnonzero(np.linalg.norm(ends - ends[b], axis=1) <= max(4.0 * d2[b], 1e-9))
+            names = sorted({pieces.where[int(opens[int(e) // 2])] for e in near})
+            raise InputError(
+                f"{near.shape[0]} entity ends meet at {_fmt_mm(ends[b])} (a branch): the bead cannot be chained "
+                f"unambiguously; entities {', '.join(names)}"
+            )
+        ok = (d1 <= gap_tol) & (n1[n1] == np.arange(2 * P))
+        partner[ok] = n1[ok]
     free = np.flatnonzero(partner < 0)
-    if free.shape[0]:
-        if free.shape[0] >= 2:
-            dist, nn = cKDTree(ends[free]).query(ends[free], k=2)
-            seen: set[tuple[int, int]] = set()
-            for a_i, (d_ab, b_i) in enumerate(zip(dist[:, 1], nn[:, 1], strict=True)):
-                key = (min(a_i, int(b_i)), max(a_i, int(b_i)))
-                if key in seen:
-                    continue
+    if free.shape[0] >= 2:
+        dist, nn = cKDTree(ends[free]).query(ends[free], k=2)
+        seen: set[tuple[int, int]] = set()
+        for a_i, (d_ab, b_i) in enumerate(zip(dist[:, 1].tolist(), nn[:, 1].tolist(), strict=True)):
+            key = (min(a_i, b_i), max(a_i, b_i))
+            if key not in seen:
                 seen.add(key)
-                gaps.append(Gap(ends[free[a_i]].copy(), ends[free[int(b_i)]].copy(), float(d_ab)))
-    visited = np.zeros(P, dtype=bool)
+                gaps.append(Gap(ends[free[a_i]].copy(), ends[free[b_i]].copy(), float(d_ab)))
+    visited = [False] * P
     partner_l = partner.tolist()
 
     def walk(first_piece: int, enter_end: int) -> tuple[list[int], list[bool], bool]:
@@ -536,14 +600,13 @@ def chain_pieces(pieces: list[Piece], gap_tol: float) -> ChainResult:
             visited[piece] = True
             order.append(piece)
             flips.append(end == 1)
-            leave = 2 * piece + (1 - end)
-            nxt = partner_l[leave]
+            nxt = partner_l[2 * piece + (1 - end)]
             if nxt < 0:
                 return order, flips, False
             piece, end = nxt // 2, nxt % 2
             if piece == first_piece:
                 return order, flips, True
-            if visited[piece]:  # pragma: no cover - cannot happen with degree <= 1
+            if visited[piece]:  # pragma: no cover - cannot happen with mutual-nearest matching
                 return order, flips, False
 
     chains = []
@@ -553,27 +616,28 @@ def chain_pieces(pieces: list[Piece], gap_tol: float) -> ChainResult:
     for piece in range(P):
         if not visited[piece]:
             chains.append(walk(piece, 0))
-    for order, flips, closed in chains:
-        vs, bs = [], []
-        for piece, flip in zip(order, flips, strict=True):
-            pc = opens[piece]
-            v, b = (pc.vertices[::-1], -pc.bulges[::-1]) if flip else (pc.vertices, pc.bulges)
-            vs.append(v[:-1])
-            bs.append(b)
-        last = opens[order[-1]]
-        last_v = last.vertices[0] if flips[-1] else last.vertices[-1]
-        v = np.concatenate(vs + ([] if closed else [last_v[None, :]]))
+    for order_l, flips_l, closed in chains:
+        ids = opens[np.asarray(order_l, dtype=np.int64)]
+        flip = np.asarray(flips_l, dtype=bool)
+        cnt = count[ids] - 1  # segments (and vertices without the last) each piece contributes
+        st = start[ids]
+        k = np.arange(int(cnt.sum())) - np.repeat(np.concatenate(([0], np.cumsum(cnt)[:-1])), cnt)
+        f = np.repeat(flip, cnt)
+        s0 = np.repeat(st, cnt)
+        c0 = np.repeat(count[ids], cnt)
+        vidx = np.where(f, s0 + c0 - 1 - k, s0 + k)
+        bidx = np.where(f, vidx - 1, vidx)
+        v = V[vidx]
+        b = np.where(f, -B[bidx], B[bidx])
+        heads = np.where(flip[:, None], last[ids], first[ids])
+        tails = np.where(flip[:, None], first[ids], last[ids])
+        if not closed:
+            v = np.vstack((v, tails[-1:]))
         # Joints: the mean of the two ends that met (they differ by less than gap_tol).
-        heads = np.array(
-            [opens[p].vertices[-1] if f else opens[p].vertices[0] for p, f in zip(order, flips, strict=True)]
-        )
-        tails = np.array(
-            [opens[p].vertices[0] if f else opens[p].vertices[-1] for p, f in zip(order, flips, strict=True)]
-        )
-        starts = np.concatenate(([0], np.cumsum([x.shape[0] for x in vs])[:-1]))
-        joint_at = starts[1:] if not closed else starts
-        prev_tail = tails[:-1] if not closed else np.roll(tails, 1, axis=0)
-        own_head = heads[1:] if not closed else heads
-        v[joint_at] = 0.5 * (prev_tail + own_head)
-        contours.append(Contour(v, np.concatenate(bs), closed, tuple(opens[p].where for p in order)))
+        at = np.concatenate(([0], np.cumsum(cnt)[:-1]))
+        if closed:
+            v[at] = 0.5 * (np.roll(tails, 1, axis=0) + heads)
+        else:
+            v[at[1:]] = 0.5 * (tails[:-1] + heads[1:])
+        contours.append(Contour(v, b, closed, tuple(pieces.where[i] for i in ids.tolist())))
     return ChainResult(contours, gaps, ends[free])

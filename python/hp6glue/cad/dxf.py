@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError
-from .contour import Piece
+from .contour import PieceSet
 
 __all__ = ["UNIT_NAMES", "DxfLayer", "read_dxf_layer", "unit_factor"]
 
@@ -84,7 +84,7 @@ class DxfLayer:
     layer: str
     unit_factor: float
     unit_source: str
-    pieces: list[Piece]
+    pieces: PieceSet
     markers: Array
     layers: list[str]
     ignored: dict[str, int] = field(default_factory=dict)
@@ -108,31 +108,31 @@ def _full_circle(cx: float, cy: float, r: float, sign: float) -> tuple[Array, Ar
     return v, np.array([sign, sign])
 
 
-def _entity_pieces(e, scale: float, tol_units: float, path: str, out: list[Piece], counts: Counter) -> None:
+def _entity_pieces(e, scale: float, tol_units: float, path: str, out: PieceSet, counts: Counter) -> None:
     """Append the pieces of one (already exploded) entity; counts ignored types."""
     kind = e.dxftype()
-    where = f"{kind} #{e.dxf.handle}" if e.dxf.hasattr("handle") and e.dxf.handle else kind
+    handle = e.dxf.handle
+    where = f"{kind} #{handle}" if handle else kind
     if kind == "LINE":
         s, t = e.dxf.start, e.dxf.end
-        v = np.array([[s[0], s[1]], [t[0], t[1]]]) * scale
-        if np.linalg.norm(v[1] - v[0]) > 0:
-            out.append(Piece(v, np.zeros(1), False, where))
+        if s[0] != t[0] or s[1] != t[1]:
+            out.add_segment(s[0] * scale, s[1] * scale, t[0] * scale, t[1] * scale, 0.0, where)
     elif kind == "ARC":
         sign = _planar(e.dxf.extrusion, where, path)
         sweep = (e.dxf.end_angle - e.dxf.start_angle) % 360.0
         if sweep == 0.0:
             c = e.ocs().to_wcs(e.dxf.center)
             v, b = _full_circle(c[0] * scale, c[1] * scale, e.dxf.radius * scale, 1.0)
-            out.append(Piece(v, b, True, where))
+            out.add(v, b, True, where)
             return
         p0, p1 = e.start_point, e.end_point
-        v = np.array([[p0[0], p0[1]], [p1[0], p1[1]]]) * scale
-        out.append(Piece(v, np.array([sign * math.tan(math.radians(sweep) / 4.0)]), False, where))
+        b = sign * math.tan(math.radians(sweep) / 4.0)
+        out.add_segment(p0[0] * scale, p0[1] * scale, p1[0] * scale, p1[1] * scale, b, where)
     elif kind == "CIRCLE":
         _planar(e.dxf.extrusion, where, path)
         c = e.ocs().to_wcs(e.dxf.center)
         v, b = _full_circle(c[0] * scale, c[1] * scale, e.dxf.radius * scale, 1.0)
-        out.append(Piece(v, b, True, where))
+        out.add(v, b, True, where)
     elif kind == "LWPOLYLINE":
         sign = _planar(e.dxf.extrusion, where, path)
         pts = np.array(e.get_points("xyb"), dtype=np.float64).reshape(-1, 3)
@@ -181,13 +181,12 @@ def _entity_pieces(e, scale: float, tol_units: float, path: str, out: list[Piece
             xy = xy[:-1]
         keep = np.concatenate(([True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 0))
         xy = xy[keep]
-        b = np.zeros(xy.shape[0] if closed else xy.shape[0] - 1)
-        out.append(Piece(xy, b, closed, where))
+        out.add(xy, None, closed, where)
     else:
         counts[kind] += 1
 
 
-def _poly_piece(xy: Array, bulges: Array, closed: bool, where: str, out: list[Piece]) -> None:
+def _poly_piece(xy: Array, bulges: Array, closed: bool, where: str, out: PieceSet) -> None:
     """A polyline piece; drops zero-length segments (repeated vertices)."""
     if closed and xy.shape[0] > 2 and np.linalg.norm(xy[-1] - xy[0]) == 0.0:
         xy, bulges = xy[:-1], bulges[:-1]
@@ -201,8 +200,7 @@ def _poly_piece(xy: Array, bulges: Array, closed: bool, where: str, out: list[Pi
         bulges = bulges[keep_v]
     if xy.shape[0] < 2:
         return
-    b = bulges if closed else bulges[:-1]
-    out.append(Piece(xy, np.asarray(b, dtype=np.float64), closed and xy.shape[0] >= 2, where))
+    out.add(xy, bulges, closed, where)
 
 
 def _walk(entities, parent_layer: str | None, depth: int = 0):
@@ -265,7 +263,7 @@ def read_dxf_layer(
     tol_units = chord_tol / scale
     wanted = {layer.lower()} if isinstance(layer, str) else {x.lower() for x in layer}
     marker = marker_layer.lower() if marker_layer else None
-    pieces: list[Piece] = []
+    pieces = PieceSet()
     markers: list[tuple[float, float]] = []
     counts: Counter = Counter()
     used: Counter = Counter()

@@ -131,7 +131,9 @@ class GlassMesh:
     def normals_at(self, faces: ArrayLike, bary: ArrayLike, toward: ArrayLike) -> Array:
         """Interpolated smooth normals (K, 3) at barycentric ``bary`` (K, 3) in ``faces``, flipped to have a
         positive component along ``toward`` (3,) or (K, 3)."""
-        cn = self.corner_normals(faces)
+        # Many samples share a face: compute each face's corner normals once.
+        uniq, inverse = np.unique(np.asarray(faces, dtype=np.int64), return_inverse=True)
+        cn = self.corner_normals(uniq)[inverse.ravel()]
         n = _unit(np.einsum("kc,kcj->kj", np.asarray(bary), cn))
         flip = np.sum(n * np.asarray(toward), axis=-1) < 0.0
         n[flip] *= -1.0

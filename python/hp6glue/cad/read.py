@@ -207,7 +207,7 @@ def project_contour(
             spans = [f"{_fmt_mm(xy[r[0]])} .. {_fmt_mm(xy[r[-1]])}" for r in runs[:5]]
             more = f" and {len(runs) - 5} more stretches" if len(runs) > 5 else ""
             raise ProjectionMiss(
-                f"the bead path misses the glass mesh {glass.name} when projected along {tuple(d)}: "
+                f"the bead path misses the glass mesh {glass.name} when projected along ({', '.join(f'{v:.4f}' for v in d)}): "
                 f"{idx.shape[0]} of {xy.shape[0]} points, at {'; '.join(spans)}{more}"
                 f" (bead {bead_index}). Check the DXF and mesh units and that both are in the work frame",
                 xy[miss],
