@@ -8,6 +8,7 @@ planar distance on the development, computed here independently of hp6glue.cad.
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -98,15 +99,23 @@ def test_example_bead_is_closed_on_the_glass_and_12mm_from_the_edge(example):
     assert abs(bead.length - exact) < 2e-5
 
 
-def test_edge_layer_with_offset_is_within_a_tenth_of_a_millimetre(example):
+def test_edge_layer_with_offset_keeps_the_distance_along_the_glass(example):
     files, info = example
-    bead = read_bead_path(files["dxf"], files["mesh"], layer="GLASS_EDGE", edge_offset=info["edge_offset_m"])[
-        0
-    ]
-    xu, _ = _blank(bead.points, info["bend_radius_m"])
+    offset, R = info["edge_offset_m"], info["bend_radius_m"]
+    bead = read_bead_path(files["dxf"], files["mesh"], layer="GLASS_EDGE", edge_offset=offset)[0]
+    assert bead.closed and bead.meta["offset_along"] == "surface"
+    xu, rho = _blank(bead.points, R)
+    assert np.abs(rho - R).max() < 1e-5
     d = distance_to_outline(xu, info["outline_blank"])
-    # The offset is taken in the DXF plane: on the bent glass it grows with the slope (1/cos 6.4 deg here).
-    assert d.min() > info["edge_offset_m"] - 1e-6 and d.max() < info["edge_offset_m"] + 1e-4
+    assert np.abs(d - offset).max() < 2e-5, (d.min(), d.max())
+    # Measured in the DXF plane instead, the strip widens on the glass by 1/cos(slope): 6.4 deg at the edge.
+    plane = read_bead_path(
+        files["dxf"], files["mesh"], layer="GLASS_EDGE", edge_offset=offset, offset_along="plane"
+    )
+    xu, _ = _blank(plane[0].points, R)
+    d = distance_to_outline(xu, info["outline_blank"])
+    slope = math.asin(0.225 / R)
+    assert d.min() > offset - 1e-6 and abs(d.max() - offset / math.cos(slope)) < 2e-5
 
 
 def test_mesh_only_bead_keeps_the_edge_distance_along_the_surface(example):

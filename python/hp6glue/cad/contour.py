@@ -206,6 +206,19 @@ class Contour:
             out[whole] = self.vertices[vi]
         return out
 
+    def tangent(self, g: ArrayLike) -> Array:
+        """Unit tangents (K, 2) in the direction of the contour at parameters ``g``."""
+        g = np.asarray(g, dtype=np.float64)
+        i = np.clip(np.floor(g).astype(np.int64), 0, self.n_segments - 1)
+        t = g - i
+        a, b = self.segment_ends()
+        theta, _, _, a0 = self.arc_data()
+        chord = b[i] - a[i]
+        line = chord / np.linalg.norm(chord, axis=1, keepdims=True)
+        ang = a0[i] + t * theta[i]
+        arc = np.sign(theta[i])[:, None] * np.stack((-np.sin(ang), np.cos(ang)), axis=1)
+        return np.where((np.abs(self.bulges[i]) > 1e-12)[:, None], arc, line)
+
     def flatten_parameters(self, chord_tol: float) -> Array:
         """Parameters of a polyline through the contour within ``chord_tol`` (m) of it: the vertices plus enough
         points on every arc that its sagitta stays below the tolerance. Ends with ``n_segments`` for an open

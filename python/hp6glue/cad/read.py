@@ -172,12 +172,18 @@ def project_contour(
     bead_index: int = 0,
     meta: dict | None = None,
     max_rounds: int = 12,
+    surface_offset: float | None = None,
 ) -> BeadPath:
     """Sample a 2D contour within ``chord_tol`` and put it on the glass (or on z = 0 without a mesh).
 
     Samples start at the contour's flattening (arcs within the tolerance, lines split to ``max_step``); then
     every chord whose midpoint on the surface is farther than ``chord_tol`` from the chord's midpoint is split,
     until none is (the surface's curvature bends straight DXF lines).
+
+    ``surface_offset`` (m): the contour is the glass edge offset by this much in the plane; each sample is
+    moved outward in the plane so that its distance from the edge *along the surface* is the offset (the plan
+    distance shrinks by the surface's slope across the strip, measured at the strip's middle). The points then
+    leave ``source`` (the plane offset) by up to ``offset * (1 - cos(slope))``.
     """
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
@@ -195,8 +201,27 @@ def project_contour(
         add = g[rep] + (nxt[rep] - g[rep]) * k / (extra[rep] + 1)
         g = np.sort(np.concatenate((g, add)))
 
+    inward_sign = 1.0 if contour.signed_area() > 0 else -1.0
+
+    def along_surface(params: Array, xy: Array) -> Array:
+        """Plan points moved outward so that the strip to the edge is ``surface_offset`` wide on the glass."""
+        t2 = contour.tangent(params)
+        m = inward_sign * np.stack((-t2[:, 1], t2[:, 0]), axis=1)
+        m3 = np.column_stack((m, np.zeros(m.shape[0])))
+        plan = np.full(xy.shape[0], surface_offset)
+        for _ in range(3):
+            _, n_mid, faces = glass.project(xy - (surface_offset - 0.5 * plan)[:, None] * m, d)
+            if (faces < 0).any():
+                break  # the strip leaves the mesh: keep the plane offset there; the projection reports it
+            alpha = -np.sum(n_mid * m3, axis=1) / np.sum(n_mid * d, axis=1)
+            stretch = np.linalg.norm(m3 + alpha[:, None] * d, axis=1)
+            plan = surface_offset / stretch
+        return xy - (surface_offset - plan)[:, None] * m
+
     def put(params: Array) -> tuple[Array, Array]:
         xy = contour.evaluate(params)
+        if surface_offset is not None and glass is not None and contour.closed:
+            xy = along_surface(params, xy)
         if glass is None:
             return np.column_stack((xy, np.zeros(xy.shape[0]))), np.broadcast_to(-d, (xy.shape[0], 3)).copy()
         pts, nrm, faces = glass.project(xy, d)
@@ -263,8 +288,11 @@ def read_bead_path(
         T_work_mesh : (4, 4) -- pose of the mesh file's frame in W (default identity).
         gap_tol : float -- ends closer than this (m) join (default 1e-4 = 0.1 mm); larger gaps are reported.
         require_closed : bool -- every contour must be closed (default True); else open beads are allowed.
-        edge_offset : float -- the layer holds the glass edge: offset it inward by this (m) (in the DXF plane;
-            along the surface for the mesh-only path). Required without a DXF.
+        edge_offset : float -- the layer holds the glass edge: offset it inward by this (m). Required without a
+            DXF (the mesh-only path offsets along the surface).
+        offset_along : "surface" | "plane" -- with a DXF and a mesh, the edge offset is measured along the glass
+            surface (default; the plane offset is widened by the surface's slope) or in the DXF plane (exact
+            arcs). Without a mesh it is in the plane.
         direction : "ccw" | "cw" | "file" -- travel direction of closed beads as seen from the bead side
             (default "ccw").
         start : "min_y" | "max_y" | "min_x" | "max_x" | "marker" | "file" | (x, y) -- where closed beads start
@@ -292,6 +320,7 @@ def read_bead_path(
     known = {
         "units", "mesh_units", "T_work_mesh", "gap_tol", "require_closed", "edge_offset", "direction", "start",
         "start_layer", "marker_max_distance", "chord_tol", "max_step", "project_direction", "crease_angle_deg",
+        "offset_along",
     }  # fmt: skip
     unknown = sorted(set(options) - known)
     if unknown:
@@ -347,6 +376,15 @@ def read_bead_path(
         view_direction=direction,
     )
     meta["mesh"] = None if glass is None else glass.name
+    along = options.get("offset_along", "surface")
+    if along not in ("surface", "plane"):
+        raise InputError(f"offset_along must be 'surface' or 'plane', got {along!r}", field="offset_along")
+    edge_offset = options.get("edge_offset")
+    surface_offset = None
+    if edge_offset is not None:
+        meta["offset_along"] = along if glass is not None else "plane"
+        if along == "surface" and glass is not None:
+            surface_offset = float(edge_offset)
     return [
         project_contour(
             c,
@@ -356,6 +394,7 @@ def read_bead_path(
             direction=direction,
             bead_index=i,
             meta=meta,
+            surface_offset=surface_offset,
         )
         for i, c in enumerate(contours)
     ]
