@@ -33,15 +33,25 @@ def _fmt_mm(p: ArrayLike) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in q) + ") mm"
 
 
-def _rule_point(contour: Contour, rule: str, chord_tol: float) -> Array:
-    """The contour point extreme by ``rule`` (ties within 1 um broken by the other axis, smaller first)."""
-    pts = contour.flatten(chord_tol)
+def _rule_point(contour: Contour, rule: str) -> Array:
+    """The contour point extreme by ``rule`` (ties within 1 um broken by the other axis, smaller first).
+
+    Exact: the candidates are the vertices and, on every arc that sweeps over it, the arc's extreme point.
+    """
     axis = 0 if rule.endswith("x") else 1
     sgn = 1.0 if rule.startswith("min") else -1.0
+    theta, _, _, a0 = contour.arc_data()
+    # Angle of the outward radius at which an arc reaches its extreme along -sgn * axis.
+    phi = {(0, 1.0): np.pi, (0, -1.0): 0.0, (1, 1.0): -np.pi / 2, (1, -1.0): np.pi / 2}[(axis, sgn)]
+    is_arc = np.abs(contour.bulges) > 1e-12
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.mod((phi - a0) * np.sign(theta), 2 * np.pi) / np.abs(theta)
+    on = is_arc & (rel <= 1.0)
+    g = np.concatenate((np.arange(contour.vertices.shape[0], dtype=np.float64), np.flatnonzero(on) + rel[on]))
+    pts = contour.evaluate(np.minimum(g, contour.n_segments))
     key = sgn * pts[:, axis]
     cand = np.flatnonzero(key <= key.min() + 1e-6)
-    other = pts[cand, 1 - axis]
-    return pts[cand[int(np.argmin(other))]]
+    return pts[cand[int(np.argmin(pts[cand, 1 - axis]))]]
 
 
 def _choose_start(
@@ -73,7 +83,7 @@ def _choose_start(
                 f"unknown start {start!r}: use a rule {', '.join(START_RULES)}, 'marker', or a point (x, y) in m",
                 field="start",
             )
-        return _rule_point(contour, start, chord_tol)
+        return _rule_point(contour, start)
     p = np.asarray(start, dtype=np.float64).reshape(-1)
     if p.shape[0] < 2 or not np.isfinite(p[:2]).all():
         raise InputError(f"start point must be (x, y) in metres, got {start!r}", field="start")
