@@ -193,6 +193,8 @@ def test_every_entity_kind_and_block_references(tmp_path):
         "RECT", (1000, 0), dxfattribs={"layer": "BEAD", "rotation": 30, "xscale": 2, "yscale": 2}
     )
     msp.add_circle((0, 2000), 40, dxfattribs={"layer": "BEAD"})
+    # A mirrored reference (negative x scale): its arcs turn the other way, the contour is still exact.
+    msp.add_blockref("RECT", (6000, 0), dxfattribs={"layer": "BEAD", "xscale": -1})
     msp.add_ellipse((500, 2000), major_axis=(60, 0), ratio=0.5, dxfattribs={"layer": "BEAD"})
     fit = [(2000 + 100 * math.cos(t), 100 * math.sin(t)) for t in np.linspace(0, 2 * math.pi, 40)[:-1]]
     sp = msp.add_spline(dxfattribs={"layer": "BEAD"})
@@ -205,8 +207,12 @@ def test_every_entity_kind_and_block_references(tmp_path):
     cs = sorted(
         contours_from_dxf(_save(doc, tmp_path), chord_tol=1e-8)[0], key=lambda c: c.vertices[:, 0].min()
     )
-    assert len(cs) == 6
-    circle, ellipse, rect, spline, poly2d, poly3d = cs
+    assert len(cs) == 7
+    circle, ellipse, rect, spline, poly2d, poly3d, mirrored = cs
+    assert abs(mirrored.length - EXACT_LEN) < 1e-9 and abs(mirrored.signed_area() - EXACT_AREA) < 1e-12
+    assert np.allclose(mirrored.vertices[:, 0].max(), 6.0) and np.allclose(
+        mirrored.vertices[:, 0].min(), 6.0 - W / 1000
+    )
     assert abs(circle.length - 2 * math.pi * 0.04) < 1e-12
     h = ((60 - 30) / (60 + 30)) ** 2
     ramanujan = math.pi * (0.06 + 0.03) * (1 + 3 * h / (10 + math.sqrt(4 - 3 * h)))

@@ -84,7 +84,7 @@ def test_projection_along_a_tilted_direction_lands_on_the_line(tmp_path):
 
 
 def test_projection_miss_names_the_places(tmp_path):
-    glass = GlassMesh(cylinder_mesh(x=(-0.2, 0.2)))
+    glass = cylinder_mesh(x=(-0.2, 0.2))  # a trimesh.Trimesh is accepted as it is
     with pytest.raises(ProjectionMiss) as exc:
         read_bead_path(rectangle_dxf(tmp_path, 0.5, 0.3, 0.03), glass)
     msg = str(exc.value)

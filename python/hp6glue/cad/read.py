@@ -12,6 +12,7 @@ import os
 from collections.abc import Sequence
 
 import numpy as np
+import trimesh
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
@@ -277,7 +278,7 @@ def project_contour(
 
 def read_bead_path(
     dxf: str | os.PathLike[str] | None = None,
-    mesh: str | os.PathLike[str] | GlassMesh | None = None,
+    mesh: str | os.PathLike[str] | GlassMesh | trimesh.Trimesh | None = None,
     layer: str | list[str] = "BEAD",
     **options,
 ) -> list[BeadPath]:
@@ -287,7 +288,7 @@ def read_bead_path(
     ----------
     dxf : path-like, optional
         The drawing. Without it the bead follows the glass mesh's outer top edge, ``edge_offset`` inside.
-    mesh : path-like or GlassMesh, optional
+    mesh : path-like, GlassMesh or trimesh.Trimesh, optional
         The glass (STL, OBJ, PLY, glTF...) in W. Without it the path lies in the DXF plane z = 0 with normals
         against ``project_direction``.
     layer : str or list of str
@@ -347,6 +348,8 @@ def read_bead_path(
     glass: GlassMesh | None
     if mesh is None or isinstance(mesh, GlassMesh):
         glass = mesh
+    elif isinstance(mesh, trimesh.Trimesh):
+        glass = GlassMesh(mesh, crease_angle_deg=float(options.get("crease_angle_deg", 30.0)))
     else:
         glass = GlassMesh.load(
             mesh,
