@@ -108,6 +108,16 @@ def test_lwpolyline_with_bulges_is_the_same_rectangle(tmp_path):
     assert np.count_nonzero(c.bulges) == 4  # the arcs stay arcs
 
 
+def test_repeated_vertices_keep_their_bulges(tmp_path):
+    doc = _doc()
+    r, b = RF, math.tan(math.pi / 8)
+    pts = [(r, 0, 0), (W - r, 0, 0), (W - r, 0, b), (W, r, 0), (W, H - r, b), (W - r, H, 0), (r, H, b),
+           (r, H, b), (0, H - r, 0), (0, r, b), (r, 0, 0)]  # fmt: skip
+    doc.modelspace().add_lwpolyline(pts, format="xyb", close=True, dxfattribs={"layer": "BEAD"})
+    c = contours_from_dxf(_save(doc, tmp_path))[0][0]
+    assert c.vertices.shape[0] == 8 and abs(c.length - EXACT_LEN) < 1e-9
+
+
 def test_shuffled_and_reversed_entities_chain_into_the_same_contour(tmp_path):
     doc = _doc()
     filleted_rectangle_entities(doc.modelspace())

@@ -194,8 +194,9 @@ def _poly_piece(xy: Array, bulges: Array, closed: bool, where: str, out: PieceSe
     seglen = np.linalg.norm(nxt - xy[: nxt.shape[0]], axis=1)
     keep_seg = seglen > 0
     if not keep_seg.all():
+        # Drop the first vertex of each repeated pair: the second one carries the next segment's bulge.
         keep_v = np.ones(xy.shape[0], dtype=bool)
-        keep_v[1:][~keep_seg[: xy.shape[0] - 1]] = False
+        keep_v[: keep_seg.shape[0]][~keep_seg] = False
         xy = xy[keep_v]
         bulges = bulges[keep_v]
     if xy.shape[0] < 2:
