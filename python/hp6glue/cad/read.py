@@ -167,12 +167,6 @@ def contours_from_dxf(
     return out, meta
 
 
-def _wrap_mid(g: Array, total: float, closed: bool) -> Array:
-    """Midpoint parameters between consecutive samples (and from the last back to the first when closed)."""
-    nxt = np.append(g[1:], total) if closed else g[1:]
-    return 0.5 * (g[: nxt.shape[0]] + nxt)
-
-
 def project_contour(
     contour: Contour,
     glass: GlassMesh | None,
@@ -251,12 +245,21 @@ def project_contour(
         return pts, nrm
 
     pts, nrm = put(g)
+    # unchecked[i]: the chord from sample i to the next has not been verified yet; only those are re-projected.
+    unchecked = np.ones(g.shape[0], dtype=bool)
+    if not contour.closed:
+        unchecked[-1] = False
     for _ in range(max_rounds if glass is not None else 0):
-        mids = _wrap_mid(g, total, contour.closed)
+        idx = np.flatnonzero(unchecked)
+        if idx.shape[0] == 0:
+            break
+        nxt_i = (idx + 1) % g.shape[0]
+        g_next = np.where(nxt_i == 0, total, g[nxt_i])
+        mids = 0.5 * (g[idx] + g_next)
         mp, mn = put(mids)
-        other = np.vstack((pts[1:], pts[:1])) if contour.closed else pts[1:]
-        dev = np.linalg.norm(mp - 0.5 * (pts[: other.shape[0]] + other), axis=1)
+        dev = np.linalg.norm(mp - 0.5 * (pts[idx] + pts[nxt_i]), axis=1)
         bad = dev > chord_tol
+        unchecked[idx[~bad]] = False
         if not bad.any():
             break
         g = np.concatenate((g, mids[bad]))
@@ -264,6 +267,7 @@ def project_contour(
         g = g[order]
         pts = np.vstack((pts, mp[bad]))[order]
         nrm = np.vstack((nrm, mn[bad]))[order]
+        unchecked = np.concatenate((unchecked, np.ones(int(bad.sum()), dtype=bool)))[order]
     seg_index = np.floor(g).astype(np.int64).clip(0, contour.n_segments - 1)
     return BeadPath.from_points(
         pts,
