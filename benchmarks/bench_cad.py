@@ -10,6 +10,7 @@ Run: .venv/bin/python benchmarks/bench_cad.py [N_ENTITIES]
 from __future__ import annotations
 
 import math
+import os
 import random
 import statistics
 import sys
@@ -72,12 +73,16 @@ def make_dxf(path: Path, n_entities: int, seed: int = 1) -> float:
     return (2 * (w + h) - 8 * r + 2 * math.pi * r) / 1000
 
 
-def timed(fn, repeat=5):
-    times, out = [], None
+def timed(fn, repeat=5, cpu=None):
+    """Median wall time (s) of ``repeat`` calls and the last result; appends the median CPU time to ``cpu``."""
+    times, cpus, out = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    if cpu is not None:
+        cpu.append(statistics.median(cpus))
     return statistics.median(times), out
 
 
@@ -91,9 +96,13 @@ def main() -> None:
         print(f"DXF: {n} entities (LINE + ARC, shuffled, half reversed), {path.stat().st_size / 1e6:.1f} MB")
         print(f"glass mesh: {len(glass.mesh.faces)} faces; ray engine: {type(glass.mesh.ray).__module__}")
         glass.project(np.zeros((1, 2)))  # build the ray engine's acceleration structure once
-        total, beads = timed(lambda: read_bead_path(path, glass))
+        cpu: list[float] = []
+        total, beads = timed(lambda: read_bead_path(path, glass), cpu=cpu)
         bead = beads[0]
-        print(f"read_bead_path (DXF -> projected BeadPath): {total * 1e3:.0f} ms (median of 5)")
+        print(
+            f"read_bead_path (DXF -> projected BeadPath): {total * 1e3:.0f} ms wall, {cpu[0] * 1e3:.0f} ms CPU (median of 5)"
+        )
+        print(f"  machine load (1 min): {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         print(f"  bead: {len(bead)} points, length {bead.length:.6f} m (exact plan length {exact:.6f} m)")
         t_read, layer = timed(lambda: read_dxf_layer(path, "BEAD"), 3)
         t_chain, _ = timed(lambda: chain_pieces(layer.pieces, 1e-4), 3)
