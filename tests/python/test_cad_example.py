@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from hp6glue.cad import BeadPath, example_window, read_bead_path
+from hp6glue.cad import BeadPath, example_bead, example_window, read_bead_path
 from hp6glue.errors import InputError
 
 
@@ -72,6 +72,7 @@ def test_example_bead_is_closed_on_the_glass_and_12mm_from_the_edge(example):
     beads = read_bead_path(files["dxf"], files["mesh"], layer="BEAD", start="marker")
     assert len(beads) == 1
     bead = beads[0]
+    assert np.array_equal(example_bead().points, bead.points)
     assert isinstance(bead, BeadPath) and bead.closed
     xu, rho = _blank(bead.points, R)
     # On the glass's bead-side surface: the mesh chords deviate from the cylinder by < 10 um.

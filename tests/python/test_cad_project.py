@@ -173,3 +173,16 @@ def test_beadpath_resampling():
     assert abs(r.length - b.length) < 1e-12
     with pytest.raises(ValueError):
         b.resample()
+
+
+def test_locate_finds_arclength_and_distance():
+    b = circle_path(r=0.1, n=2000)
+    phi = np.array([0.0, 0.3, 2.0, 6.0])
+    q = np.column_stack((0.102 * np.cos(phi), 0.102 * np.sin(phi), np.full(4, 0.001)))
+    s, d, _ = b.locate(q)
+    # The polyline's arclength at angle phi is r * phi to the chords' deficit (~4e-7 relative here).
+    assert np.allclose(s, 0.1 * phi * b.length / (2 * np.pi * 0.1), atol=1e-9)
+    assert np.allclose(d, math.hypot(0.002, 0.001), atol=1e-6)
+    o = circle_path(closed=False)
+    s, d, _ = o.locate([[0.2, -0.05, 0.0], [-0.2, -0.05, 0.0]])  # beyond the ends: clamped
+    assert np.allclose(s, [0.0, o.length]) and np.all(d > 0.05)

@@ -1,7 +1,8 @@
 """CAD stage: the bead path from the window's DXF (ezdxf) projected onto the glass mesh (trimesh), in the
 work frame W (DXF x-y plane, glass surface near z = 0, bead side +z), as :class:`BeadPath` objects.
 
-Entry point: :func:`read_bead_path`. The bundled example window is :func:`example_window`.
+Entry point: :func:`read_bead_path`. The bundled example window is :func:`example_window` (files) and
+:func:`example_bead` (its bead path).
 See docs/cad.md.
 """
 
@@ -23,10 +24,21 @@ __all__ = [
     "ProjectionMiss",
     "chain_pieces",
     "contours_from_dxf",
+    "example_bead",
     "example_window",
     "project_contour",
     "read_bead_path",
 ]
+
+
+def example_bead(**options) -> BeadPath:
+    """The bundled example window's bead (layer BEAD, starting at its marker), projected onto its glass.
+
+    ``options`` are those of :func:`read_bead_path` (e.g. ``chord_tol``, ``direction``).
+    """
+    files = example_window()
+    options.setdefault("start", "marker")
+    return read_bead_path(files["dxf"], files["mesh"], layer="BEAD", **options)[0]
 
 
 def example_window() -> dict[str, Path]:

@@ -336,6 +336,53 @@ class BeadPath:
             meta=self.meta,
         )
 
+    def locate(self, query: ArrayLike) -> tuple[Array, Array, NDArray[np.int64]]:
+        """Nearest places on the path (as a polyline) to query points, e.g. tracked tip positions.
+
+        Parameters
+        ----------
+        query : array_like, shape (K, 3)
+            Points in W (m).
+
+        Returns
+        -------
+        s : ndarray, shape (K,)
+            Arclength of the nearest place (m), in ``[0, length)`` for a closed path.
+        distance : ndarray, shape (K,)
+            Distance to it (m).
+        index : ndarray of int, shape (K,)
+            The sample starting the chord it lies on.
+        """
+        from scipy.spatial import cKDTree
+
+        q = np.asarray(query, dtype=np.float64).reshape(-1, 3)
+        p, n = self.points, len(self)
+        _, i = cKDTree(p).query(q)
+        best_d = np.full(q.shape[0], np.inf)
+        best_s = np.zeros(q.shape[0])
+        best_i = np.zeros(q.shape[0], dtype=np.int64)
+        # The nearest place is on one of the two chords at the nearest sample.
+        for a in (i - 1, i):
+            if self.closed:
+                a = a % n
+                b = (a + 1) % n
+                valid = np.ones(q.shape[0], dtype=bool)
+            else:
+                valid = (a >= 0) & (a + 1 < n)
+                a = np.clip(a, 0, n - 2)
+                b = a + 1
+            ab = p[b] - p[a]
+            L2 = np.einsum("ij,ij->i", ab, ab)
+            t = np.clip(np.einsum("ij,ij->i", q - p[a], ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+            d = np.linalg.norm(q - (p[a] + t[:, None] * ab), axis=1)
+            better = valid & (d < best_d)
+            best_d = np.where(better, d, best_d)
+            best_s = np.where(better, self.s[a] + t * np.sqrt(L2), best_s)
+            best_i = np.where(better, a, best_i)
+        if self.closed:
+            best_s = np.mod(best_s, self.length)
+        return best_s, best_d, best_i
+
     def with_meta(self, **items: Any) -> BeadPath:
         """A copy with ``meta`` updated."""
         return replace(self, meta={**self.meta, **items})
