@@ -298,6 +298,17 @@ def test_not_a_dxf_fails_clearly(tmp_path):
         read_bead_path(tmp_path / "missing.dxf")
 
 
+def test_malformed_dxf_is_read_in_recover_mode(tmp_path, caplog):
+    doc = _doc()
+    doc.modelspace().add_circle((0, 0), 10, dxfattribs={"layer": "BEAD"})
+    good = _save(doc, tmp_path)
+    bad = tmp_path / "no_eof.dxf"
+    bad.write_text(good.read_text().replace("\n  0\nEOF\n", "\n"))
+    with caplog.at_level(logging.WARNING):
+        c = contours_from_dxf(bad)[0][0]
+    assert abs(c.length - 2 * math.pi * 0.01) < 1e-12 and "recover mode" in caplog.text
+
+
 def test_branching_entities_fail_with_the_place(tmp_path):
     doc = _doc()
     msp = doc.modelspace()

@@ -221,6 +221,23 @@ def _walk(entities, parent_layer: str | None, depth: int = 0):
             yield e, layer
 
 
+def _recover(path: str, first_error: Exception):
+    """The drawing read by ezdxf's recover mode, or InputError when it cannot be repaired."""
+    from ezdxf import recover
+
+    try:
+        doc, auditor = recover.readfile(path)
+    except Exception:  # ezdxf raises several types for files that are no DXF at all
+        raise InputError(f"not a readable DXF file ({first_error})", path=path) from None
+    if auditor.has_errors:
+        first = auditor.errors[0].message if auditor.errors else "unknown"
+        raise InputError(
+            f"damaged DXF file: {len(auditor.errors)} unrecoverable error(s), first: {first}", path=path
+        )
+    log.warning("%s: malformed DXF (%s) read in ezdxf's recover mode", path, first_error)
+    return doc
+
+
 def read_dxf_layer(
     path: str | os.PathLike[str],
     layer: str | list[str],
@@ -256,7 +273,8 @@ def read_dxf_layer(
     try:
         doc = ezdxf.readfile(path)
     except ezdxf.DXFStructureError as exc:
-        raise InputError(f"not a readable DXF file ({exc})", path=path) from None
+        # Some CAD exporters write slightly malformed files: let ezdxf's recover mode repair what it can.
+        doc = _recover(path, exc)
     except (OSError, UnicodeDecodeError, ValueError, EOFError) as exc:
         raise InputError(f"not a DXF file ({type(exc).__name__}: {exc})", path=path) from None
     insunits = int(doc.header.get("$INSUNITS", 0) or 0)

@@ -33,7 +33,9 @@ def _unit(v: Array) -> Array:
 def top_surface_faces(glass: GlassMesh, up: ArrayLike) -> NDArray[np.int64]:
     """Indices of the faces of the smooth surface patch facing ``up`` (3,) the most."""
     m = glass.mesh
-    flat = m.face_adjacency_angles < np.arccos(glass.cos_crease)
+    crease = np.arccos(glass.cos_crease)
+    # Near-180 deg "angles" are flat neighbours wound the other way (an inconsistently wound export).
+    flat = (m.face_adjacency_angles < crease) | (m.face_adjacency_angles > np.pi - crease)
     comps = trimesh.graph.connected_components(
         m.face_adjacency[flat], nodes=np.arange(len(m.faces)), min_len=1
     )
