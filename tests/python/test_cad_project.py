@@ -118,6 +118,12 @@ def test_mesh_units_and_pose(tmp_path):
     bead = read_bead_path(rectangle_dxf(tmp_path, 0.3, 0.2, 0.03), path, mesh_units="mm", T_work_mesh=T)[0]
     p = bead.points
     assert np.abs(np.hypot(p[:, 1], RC - p[:, 2]) - RC).max() < 2e-6  # STL stores float32
+    # Every usual mesh format reads the same glass (metres here).
+    for ext in ("ply", "obj", "glb", "off"):
+        f = tmp_path / f"cyl.{ext}"
+        cylinder_mesh().export(f)
+        b = read_bead_path(rectangle_dxf(tmp_path, 0.3, 0.2, 0.03), f)[0]
+        assert np.abs(np.hypot(b.points[:, 1], RC - b.points[:, 2]) - RC).max() < 2e-6, ext
     with pytest.raises(InputError, match=r"not a readable mesh|no triangles"):
         bad = tmp_path / "bad.stl"
         bad.write_bytes(b"solid x\nfacet nonsense\n")
