@@ -309,6 +309,15 @@ def test_malformed_dxf_is_read_in_recover_mode(tmp_path, caplog):
     assert abs(c.length - 2 * math.pi * 0.01) < 1e-12 and "recover mode" in caplog.text
 
 
+def test_self_crossing_contour_fails_with_the_place(tmp_path):
+    doc = _doc()
+    doc.modelspace().add_lwpolyline(
+        [(0, 0), (100, 100), (100, 0), (0, 100)], close=True, dxfattribs={"layer": "BEAD"}
+    )
+    with pytest.raises(InputError, match=r"crosses itself at \(50.000, 50.000\) mm"):
+        read_bead_path(_save(doc, tmp_path))
+
+
 def test_branching_entities_fail_with_the_place(tmp_path):
     doc = _doc()
     msp = doc.modelspace()

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from .beadpath import BeadPath
-from .contour import Contour, chain_pieces
+from .contour import Contour, chain_pieces, polyline_self_intersections
 from .dxf import read_dxf_layer
 from .project import GlassMesh, ProjectionMiss
 
@@ -134,6 +134,15 @@ def contours_from_dxf(
     seen_sign = 1.0 if view[2] <= 0 else -1.0
     out: list[Contour] = []
     for c in chain.contours:
+        crossings = polyline_self_intersections(c.flatten(chord_tol), closed=c.closed)
+        if crossings.shape[0]:
+            raise InputError(
+                f"a contour crosses itself at {_fmt_mm(crossings[0])}"
+                f"{f' (and {crossings.shape[0] - 1} more places)' if crossings.shape[0] > 1 else ''}: its inside "
+                f"and direction are undefined",
+                path=src.path,
+                field="layer",
+            )
         if edge_offset is not None:
             c = c.offset_inward(edge_offset, chord_tol=chord_tol, where=where)
         if c.closed:
