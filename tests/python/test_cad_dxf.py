@@ -240,6 +240,31 @@ def test_every_entity_kind_and_block_references(tmp_path):
     assert abs(poly3d.length - (0.1 + 0.1 + math.hypot(0.1, 0.1))) < 1e-12  # plan view of the 3D polyline
 
 
+def test_nested_block_references_compose_their_transforms(tmp_path):
+    doc = _doc()
+    doc.layers.add("OTHER")
+    inner = doc.blocks.new("RECT")
+    filleted_rectangle_entities(inner, layer="0")
+    inner.add_line((0, 0), (5, 5), dxfattribs={"layer": "OTHER"})  # its own layer: not part of the bead
+    outer = doc.blocks.new("TWO")
+    outer.add_blockref("RECT", (0, 0))
+    outer.add_blockref("RECT", (0, 1000), dxfattribs={"rotation": 90})
+    doc.modelspace().add_blockref(
+        "TWO", (100, 200), dxfattribs={"layer": "BEAD", "xscale": 0.5, "yscale": 0.5}
+    )
+    cs = contours_from_dxf(_save(doc, tmp_path))[0]
+    assert len(cs) == 2 and all(abs(c.length - EXACT_LEN / 2) < 1e-9 for c in cs)
+    # First reference: the rectangle scaled by 0.5 at (100, 200); second: rotated 90 deg about (0, 1000) in TWO.
+    lo = min(cs, key=lambda c: c.vertices[:, 1].min())
+    assert np.allclose(lo.vertices.min(axis=0), [0.1, 0.2]) and np.allclose(
+        lo.vertices.max(axis=0), [0.25, 0.3]
+    )
+    hi = max(cs, key=lambda c: c.vertices[:, 1].min())
+    assert np.allclose(hi.vertices.min(axis=0), [0.1 - H / 2000, 0.7]) and np.allclose(
+        hi.vertices.max(axis=0), [0.1, 0.85]
+    )
+
+
 def test_arc_with_a_downward_extrusion_is_mirrored(tmp_path):
     doc = _doc()
     # OCS with z = -Z: OCS x = -WCS x. A CCW arc in the OCS is clockwise seen from +Z.
