@@ -140,3 +140,21 @@ def test_mesh_only_bead_keeps_the_edge_distance_along_the_surface(example):
     # An offset larger than the corner radii (40 mm) turns back on itself.
     with pytest.raises(InputError, match="self-intersects"):
         read_bead_path(mesh=files["mesh"], edge_offset=0.05)
+
+
+def test_committed_example_is_what_the_generator_makes(example, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "tools" / "make_example_window.py"
+    subprocess.run([sys.executable, str(script), str(tmp_path)], check=True, capture_output=True)
+    files, info = example
+    assert json.loads((tmp_path / "window.json").read_text()) == info
+    fresh = trimesh.load(tmp_path / "window_glass.stl", force="mesh")
+    committed = trimesh.load(files["mesh"], force="mesh")
+    assert np.array_equal(fresh.vertices, committed.vertices) and np.array_equal(fresh.faces, committed.faces)
+    # The DXF's curves (its header has time stamps): the same bead to round-off.
+    a = read_bead_path(tmp_path / "window.dxf", files["mesh"])[0]
+    b = read_bead_path(files["dxf"], files["mesh"])[0]
+    assert np.abs(a.points - b.points).max() < 1e-12
