@@ -134,9 +134,15 @@ def test_mesh_only_bead_keeps_the_edge_distance_along_the_surface(example):
     )
     assert area > 0
     assert bead.points[0, 1] <= bead.points[:, 1].min() + 1e-6
-    # The same bead as the DXF's BEAD layer: lengths agree to 0.1 mm.
-    dxf_bead = read_bead_path(files["dxf"], files["mesh"])[0]
-    assert abs(bead.length - dxf_bead.length) < 1e-4
+    # The same bead as the DXF's BEAD layer: with a finer chord tolerance both have the exact length to 0.05 mm
+    # (the polylines' chords make them shorter by ~ the tolerance per corner).
+    exact = sum(
+        np.linalg.norm(np.subtract(p["p1"], p["p0"])) if p["kind"] == "line" else p["r"] * (p["a1"] - p["a0"])
+        for p in info["bead_blank"]
+    )
+    fine = read_bead_path(mesh=files["mesh"], edge_offset=info["edge_offset_m"], chord_tol=1e-5)[0]
+    dxf_bead = read_bead_path(files["dxf"], files["mesh"], chord_tol=1e-5)[0]
+    assert abs(fine.length - exact) < 5e-5 and abs(dxf_bead.length - exact) < 5e-5
     # An offset larger than the corner radii (40 mm) turns back on itself.
     with pytest.raises(InputError, match="self-intersects"):
         read_bead_path(mesh=files["mesh"], edge_offset=0.05)

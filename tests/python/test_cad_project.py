@@ -133,6 +133,23 @@ def test_mesh_units_and_pose(tmp_path):
 # ---- the bead from the mesh alone ------------------------------------------------------------------
 
 
+def test_mesh_only_bead_on_a_plate_with_sharp_corners():
+    plate = trimesh.creation.box(extents=(0.4, 0.3, 0.005))
+    plate.apply_translation((0.0, 0.0, -0.0025))  # top face at z = 0
+    bead = read_bead_path(mesh=plate, edge_offset=0.012)[0]
+    assert (
+        bead.closed
+        and np.allclose(bead.points[:, 2], 0.0, atol=1e-12)
+        and np.allclose(bead.normals, [0, 0, 1])
+    )
+    assert np.abs(np.abs(bead.points[:, :2]).max(axis=0) - [0.2 - 0.012, 0.15 - 0.012]).max() < 1e-12
+    # Every point is on the rectangle 12 mm inside, which keeps its sharp corners.
+    inside = np.minimum(0.188 - np.abs(bead.points[:, 0]), 0.138 - np.abs(bead.points[:, 1]))
+    assert np.abs(inside).max() < 1e-12
+    assert abs(bead.length - 2 * (0.376 + 0.276)) < 1e-12
+    assert np.allclose(bead.points[0, :2], [-0.188, -0.138])  # min_y, ties to the smaller x
+
+
 def test_mesh_only_needs_an_offset_and_something_to_read():
     with pytest.raises(InputError, match="edge_offset"):
         read_bead_path(mesh=example_window()["mesh"])

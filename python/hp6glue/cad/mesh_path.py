@@ -3,8 +3,9 @@ moved inward along the surface by the edge offset.
 
 The bead-side surface is the set of faces joined across edges flatter than the crease angle that faces the
 bead side most (largest area projected on the view direction); its outer boundary is the boundary loop
-enclosing the largest area. Each boundary vertex moves by the offset along ``n x t`` (in the tangent plane,
-perpendicular to the edge) and is put back onto the surface by a closest-point query.
+enclosing the largest area. Each boundary vertex moves in the tangent plane along the bisector of its two
+chords by ``offset / cos(turn / 2)`` (a mitre: the offset vertex is the offset from both chords, so sharp
+corners stay sharp and exact), and is put back onto the surface by a closest-point query.
 """
 
 from __future__ import annotations
@@ -16,13 +17,16 @@ import trimesh
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
-from .beadpath import BeadPath, polyline_tangents
+from .beadpath import BeadPath
 from .contour import polyline_self_intersections
 from .project import GlassMesh
 
 __all__ = ["bead_from_mesh", "outer_boundary", "top_surface_faces"]
 
 Array = NDArray[np.float64]
+
+# A rim whose chords turn by less than this everywhere is a smooth curve (interpolated by Hermite).
+SMOOTH_TURN_DEG = 15.0
 
 
 def _unit(v: Array) -> Array:
@@ -114,10 +118,24 @@ def bead_from_mesh(
     acc = np.zeros((len(m.vertices), 3))
     np.add.at(acc, tri.ravel(), (m.face_angles[faces][..., None] * fn[:, None, :]).reshape(-1, 3))
     n = _unit(acc[loop])
-    t = polyline_tangents(p, closed=True)
-    t = _unit(t - np.sum(t * n, axis=1, keepdims=True) * n)
-    inward = np.cross(n, t)
-    q = p + d * inward
+    # Mitre offset: along the bisector of the rim's chords, by d / cos(half the turn), so each offset vertex is d
+    # from both chords (exact at sharp corners; on a finely sampled curve the same as the normal offset).
+    u_in = _unit(p - np.roll(p, 1, axis=0))
+    u_out = _unit(np.roll(p, -1, axis=0) - p)
+    u_in = _unit(u_in - np.sum(u_in * n, axis=1, keepdims=True) * n)
+    u_out = _unit(u_out - np.sum(u_out * n, axis=1, keepdims=True) * n)
+    bis = _unit(u_in + u_out)
+    cos_half = np.sum(bis * u_out, axis=1)
+    turn = 2.0 * np.arccos(np.clip(cos_half, -1.0, 1.0))
+    if (cos_half < 0.2).any():
+        k = int(np.argmin(cos_half))
+        raise InputError(
+            f"the glass edge turns by {np.degrees(turn[k]):.1f} deg at "
+            f"({', '.join(f'{v * 1e3:.3f}' for v in p[k])}) mm: too sharp to offset",
+            path=glass.name,
+            field="edge_offset",
+        )
+    q = p + (d / cos_half)[:, None] * np.cross(n, bis)
     # A fillet smaller than the offset turns the offset chords backwards; a neck narrower than twice the
     # offset makes the offset cross itself.
     back = (
@@ -135,12 +153,21 @@ def bead_from_mesh(
             field="edge_offset",
         )
     q, nq, _ = glass.closest(q, up)
-    bead = BeadPath.from_points(
-        q, nq, closed=True, meta={"mesh": glass.name, "edge_offset_m": d, "source": "mesh"}
-    )
-    # Within the chord tolerance between samples (Hermite, exact for circles to O(h^4)), back on the surface.
-    bead = bead.resample(chord_tol=chord_tol, max_step=0.01)
-    q, nq, _ = glass.closest(bead.points, up)
+    if np.degrees(turn.max()) < SMOOTH_TURN_DEG:
+        # A smooth edge: Hermite between the samples (exact for circles to O(h^4)) within the chord tolerance.
+        bead = BeadPath.from_points(q, nq, closed=True)
+        dense = bead.resample(chord_tol=chord_tol, max_step=0.01).points
+    else:
+        # Sharp corners: straight chords between the offset vertices, split to at most 5 mm.
+        nxt = np.roll(q, -1, axis=0)
+        count = np.maximum(np.ceil(np.linalg.norm(nxt - q, axis=1) / 0.005).astype(np.int64), 1)
+        frac = np.arange(int(count.sum())) - np.repeat(np.concatenate(([0], np.cumsum(count)[:-1])), count)
+        frac = frac / np.repeat(count, count)
+        dense = np.repeat(q, count, axis=0) + frac[:, None] * (
+            np.repeat(nxt, count, axis=0) - np.repeat(q, count, axis=0)
+        )
+    # Back onto the surface (the chords cut under a curved glass).
+    q, nq, _ = glass.closest(dense, up)
     if direction == "cw":
         q, nq = q[::-1], nq[::-1]
     elif direction not in ("ccw", "file"):
