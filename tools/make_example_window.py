@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hp6glue.io import atomic_write
+
 R = 2.0  # bend radius of the glass (m)
 THICKNESS = 0.0045  # m
 EDGE_OFFSET = 0.012  # bead distance from the glass edge along the surface (m)
@@ -175,7 +177,8 @@ def write_dxf(path, outline, bead, start_xu):
             )
     s = plan_mm(np.array([start_xu]))[0]
     msp.add_point((s[0], s[1]), dxfattribs={"layer": "BEAD_START"})
-    doc.saveas(path)
+    with atomic_write(path, "w", encoding="utf-8", newline="") as f:
+        doc.write(f)
 
 
 def _end(p):
@@ -197,7 +200,8 @@ def main(argv):
     bottom = bead[1]
     start_xu = (0.5 * (np.array(bottom["p0"]) + np.array(bottom["p1"]))).tolist()
     mesh = build_mesh(outline)
-    mesh.export(out / "window_glass.stl")
+    with atomic_write(out / "window_glass.stl", "wb") as f:
+        f.write(mesh.export(file_type="stl"))
     write_dxf(out / "window.dxf", outline, bead, start_xu)
     info = {
         "description": "rear side window, cylindrical bend about an axis parallel to x (see the generator)",
@@ -215,7 +219,8 @@ def main(argv):
         "mesh_units": "m",
         "mesh_faces": len(mesh.faces),
     }
-    (out / "window.json").write_text(json.dumps(info, indent=1) + "\n")
+    with atomic_write(out / "window.json", "w", encoding="utf-8") as f:
+        f.write(json.dumps(info, indent=1) + "\n")
     print(
         f"wrote {out}: {len(mesh.faces)} faces, bend radius {R} m, bead {EDGE_OFFSET * 1e3} mm inside the edge"
     )
