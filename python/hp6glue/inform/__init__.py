@@ -1,0 +1,82 @@
+"""INFORM jobs (.JBI) for Yaskawa controllers: the job model, the writer, the parser and the NX100 rules.
+
+``parse_job(path_or_text) -> Job`` reads any job; ``write_job(job, controller="NX100", **options) -> str``
+checks the controller's rules and renders the job through the Jinja2 templates in ``templates/``;
+``save_job`` writes it atomically (split into parts called from a main job when it is too long);
+``job_from_program`` builds a job from the planner's arrays. See docs/inform.md.
+"""
+
+from __future__ import annotations
+
+from .build import (
+    IoEvent,
+    job_from_program,
+    joints_to_pulses,
+    part_name,
+    poses_to_rectan,
+    pulses_to_joints,
+    rectan_to_poses,
+    split_job,
+)
+from .model import (
+    MOVE_COMMANDS,
+    POSITION_KINDS,
+    POSTYPES,
+    Call,
+    Comment,
+    Dout,
+    Instruction,
+    Job,
+    Move,
+    Position,
+    PosRef,
+    Pulse,
+    Speed,
+    Timer,
+    Verbatim,
+    Wait,
+)
+from .parser import parse_instruction, parse_job
+from .profiles import PROFILES, V_UNITS, ControllerProfile, WriteOptions
+from .rules import RULES, RuleViolation, check_job
+from .writer import format_fixed, save_job, write_job, write_program
+
+__all__ = [
+    "MOVE_COMMANDS",
+    "POSITION_KINDS",
+    "POSTYPES",
+    "PROFILES",
+    "RULES",
+    "V_UNITS",
+    "Call",
+    "Comment",
+    "ControllerProfile",
+    "Dout",
+    "Instruction",
+    "IoEvent",
+    "Job",
+    "Move",
+    "PosRef",
+    "Position",
+    "Pulse",
+    "RuleViolation",
+    "Speed",
+    "Timer",
+    "Verbatim",
+    "Wait",
+    "WriteOptions",
+    "check_job",
+    "format_fixed",
+    "job_from_program",
+    "joints_to_pulses",
+    "parse_instruction",
+    "parse_job",
+    "part_name",
+    "poses_to_rectan",
+    "pulses_to_joints",
+    "rectan_to_poses",
+    "save_job",
+    "split_job",
+    "write_job",
+    "write_program",
+]

@@ -1,0 +1,383 @@
+"""Build jobs from plain robot-program data, convert poses and joints to the file's units, split long jobs.
+
+This is what the planning stage calls: arrays of poses (or pulses), configuration flags, speeds, move
+types and I/O events in, a :class:`~hp6glue.inform.model.Job` out. SI units come in (m, m/s, rad); the
+job holds the file's units (mm, degrees, pulses, the configured ``V=`` unit).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InputError, ValidationError
+from .model import Call, Instruction, Job, Move, Position, PosRef, Speed, Verbatim
+from .profiles import PROFILES, V_UNITS, ControllerProfile
+
+__all__ = [
+    "IoEvent",
+    "job_from_program",
+    "poses_to_rectan",
+    "rectan_to_poses",
+    "joints_to_pulses",
+    "pulses_to_joints",
+    "split_job",
+    "part_name",
+]
+
+_LINEAR = ("MOVL", "MOVC", "MOVS")
+_LOCAL = ("C", "BC", "EC")
+
+
+@dataclass(frozen=True)
+class IoEvent:
+    """An instruction inserted before the move to point ``before`` (``before == N``: after the last move).
+
+    Several events with the same ``before`` keep their order.
+    """
+
+    before: int
+    instruction: Instruction
+
+
+def poses_to_rectan(T: ArrayLike) -> NDArray[np.float64]:
+    """Poses ``(N, 4, 4)`` (translation in m) -> RECTAN values ``(N, 6)``: X, Y, Z mm and Rx, Ry, Rz deg."""
+    from ..frames import matrix_to_motoman
+
+    T = np.asarray(T, dtype=np.float64)
+    if T.ndim != 3 or T.shape[1:] != (4, 4):
+        raise ValueError(f"T must have shape (N, 4, 4), got {T.shape}")
+    out = np.empty((T.shape[0], 6))
+    out[:, :3] = T[:, :3, 3] * 1000.0
+    out[:, 3:] = matrix_to_motoman(T[:, :3, :3]).reshape(-1, 3)
+    return out
+
+
+def rectan_to_poses(values: ArrayLike) -> NDArray[np.float64]:
+    """RECTAN values ``(N, 6)`` (mm, deg) -> poses ``(N, 4, 4)`` with translation in m."""
+    from ..frames import motoman_to_matrix
+
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] < 6:
+        raise ValueError(f"values must have shape (N, 6), got {v.shape}")
+    T = np.zeros((v.shape[0], 4, 4))
+    T[:, :3, :3] = motoman_to_matrix(v[:, 3:6]).reshape(-1, 3, 3)
+    T[:, :3, 3] = v[:, :3] / 1000.0
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def joints_to_pulses(
+    q: ArrayLike, pulses_per_deg: ArrayLike, zero_pulses: ArrayLike | None = None
+) -> NDArray[np.int64]:
+    """Joint angles ``(N, 6)`` in rad -> integer pulses ``round(deg * pulses_per_deg + zero_pulses)``.
+
+    ``pulses_per_deg`` (6,) are the controller's ratios, sign included (from ALL.PRM, see hp6.md: no
+    public HP6 values exist, so they are always the caller's configuration); ``zero_pulses`` (6,) the
+    pulse count at joint zero (default 0).
+    """
+    q = np.asarray(q, dtype=np.float64)
+    ratio = np.asarray(pulses_per_deg, dtype=np.float64).reshape(-1)
+    zero = np.zeros_like(ratio) if zero_pulses is None else np.asarray(zero_pulses, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != ratio.shape[0]:
+        raise ValueError(f"q must have shape (N, {ratio.shape[0]}), got {q.shape}")
+    return np.rint(np.rad2deg(q) * ratio + zero).astype(np.int64)
+
+
+def pulses_to_joints(
+    pulses: ArrayLike, pulses_per_deg: ArrayLike, zero_pulses: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Inverse of :func:`joints_to_pulses`: pulses ``(N, 6)`` -> joint angles in rad."""
+    p = np.asarray(pulses, dtype=np.float64)
+    ratio = np.asarray(pulses_per_deg, dtype=np.float64).reshape(-1)
+    zero = np.zeros_like(ratio) if zero_pulses is None else np.asarray(zero_pulses, dtype=np.float64)
+    return np.deg2rad((p - zero) / ratio)
+
+
+def _per_point(value, n: int, name: str, dtype=np.float64) -> NDArray | None:
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=dtype)
+    if arr.ndim == 0:
+        return np.full(n, arr, dtype=dtype)
+    if arr.shape != (n,):
+        raise InputError(f"needs one value per point: shape ({n},), got {arr.shape}", field=name)
+    return arr
+
+
+def job_from_program(
+    name: str,
+    positions: ArrayLike,
+    *,
+    postype: str = "ROBOT",
+    rconf: ArrayLike | None = None,
+    moves: str | Sequence[str] = "MOVL",
+    tcp_speed_m_s: float | ArrayLike | None = None,
+    joint_speed_pct: float | ArrayLike | None = None,
+    v_unit: str | None = None,
+    pl: int | ArrayLike | None = None,
+    events: Sequence[IoEvent] = (),
+    tool: int | None = 0,
+    user: int | None = None,
+    rconf_length: int = 6,
+    comment: str | None = None,
+    attributes: tuple[str, ...] = ("SC", "RW"),
+    group: str = "RB1",
+    date: datetime | None = None,
+) -> Job:
+    """A job that moves through ``positions`` in order, one motion per point.
+
+    Parameters
+    ----------
+    name : str
+        Job name (checked against the controller when written).
+    positions : array_like, shape (N, 6)
+        RECTAN (``postype`` BASE/ROBOT/USER/TOOL): X, Y, Z mm and Rx, Ry, Rz deg (see
+        :func:`poses_to_rectan`); PULSE: integer pulses (see :func:`joints_to_pulses`).
+    postype : {"ROBOT", "BASE", "USER", "TOOL", "PULSE"}
+    rconf : array_like of int, shape (N, k), optional
+        Configuration flags per point (NX100 order: flip, lower arm, rear, R>=180, T>=180, S>=180), required
+        for RECTAN; padded with zeros to ``rconf_length``.
+    moves : str or sequence of str
+        ``"MOVJ"``, ``"MOVL"``, ``"MOVC"`` or ``"MOVS"``, one for all or one per point.
+    tcp_speed_m_s : float or array_like (N,)
+        TCP speed of the linear moves in m/s, converted to ``v_unit`` (``V=``).
+    joint_speed_pct : float or array_like (N,)
+        ``VJ=`` of the joint moves, % of maximum joint speed.
+    v_unit : {"mm/s", "cm/min"}
+        Unit of ``V=`` on the controller; required when there are linear moves (never guessed).
+    pl : int or array_like (N,), optional
+        Position level per move; None leaves it out (PL=0 behaviour is the controller's).
+    events : sequence of IoEvent
+        I/O and other instructions inserted between the moves.
+    tool, user : int or None
+        ``///TOOL`` number; ``///USER`` frame number (required for ``postype="USER"``).
+    rconf_length : int
+        Values per ``///RCONF`` (6 on the NX100; 8 or 24 for other set-ups).
+    comment, attributes, group, date
+        ``///COMM``, ``///ATTR``, ``///GROUP1``, ``///DATE``.
+
+    Returns
+    -------
+    Job
+        With ``v_unit`` set; speeds and positions unrounded (the writer applies the format).
+    """
+    values = np.asarray(positions)
+    if values.ndim != 2 or values.shape[1] != 6:
+        raise InputError(f"positions must have shape (N, 6), got {values.shape}", field="positions")
+    n = values.shape[0]
+    postype = postype.upper()
+    pulse = postype == "PULSE"
+    if pulse:
+        if not np.all(np.isfinite(values.astype(np.float64))) or np.any(np.rint(values) != values):
+            raise InputError("PULSE positions must be integers", field="positions")
+        rows = [tuple(int(v) for v in row) for row in values]
+        flags = None
+    else:
+        if not np.all(np.isfinite(values)):
+            raise InputError("positions must be finite", field="positions")
+        rows = [tuple(float(v) for v in row) for row in values.astype(np.float64)]
+        if rconf is None:
+            raise InputError(f"RECTAN positions ({postype}) need RCONF flags per point", field="rconf")
+        flags_arr = np.asarray(rconf, dtype=np.int64)
+        if flags_arr.ndim == 1:
+            flags_arr = np.broadcast_to(flags_arr, (n, flags_arr.shape[0]))
+        if flags_arr.shape[0] != n or flags_arr.shape[1] > rconf_length:
+            raise InputError(
+                f"rconf must have shape ({n}, k<= {rconf_length}), got {flags_arr.shape}", field="rconf"
+            )
+        padded = np.zeros((n, rconf_length), dtype=np.int64)
+        padded[:, : flags_arr.shape[1]] = flags_arr
+        flags = [tuple(int(v) for v in row) for row in padded]
+    if postype == "USER" and user is None:
+        raise InputError("postype USER needs a user frame number", field="user")
+
+    pos_list = [
+        Position(
+            "C",
+            i,
+            rows[i],
+            postype=postype,
+            tool=tool,
+            user=user if postype == "USER" else None,
+            rconf=None if flags is None else flags[i],
+        )
+        for i in range(n)
+    ]
+
+    commands = [moves] * n if isinstance(moves, str) else list(moves)
+    if len(commands) != n:
+        raise InputError(f"needs one move type per point ({n}), got {len(commands)}", field="moves")
+    commands = [c.upper() for c in commands]
+    bad = sorted(set(commands) - {"MOVJ", *_LINEAR})
+    if bad:
+        raise InputError(f"unknown move type(s) {bad}; expected MOVJ, MOVL, MOVC, MOVS", field="moves")
+    linear = np.array([c in _LINEAR for c in commands], dtype=bool)
+    v = _per_point(tcp_speed_m_s, n, "tcp_speed_m_s")
+    vj = _per_point(joint_speed_pct, n, "joint_speed_pct")
+    if linear.any():
+        if v is None:
+            raise InputError("linear moves need tcp_speed_m_s", field="tcp_speed_m_s")
+        if v_unit not in V_UNITS:
+            raise InputError(
+                f"v_unit must be given explicitly as one of {', '.join(V_UNITS)} (the controller's V= unit), "
+                f"got {v_unit!r}",
+                field="v_unit",
+            )
+    if (~linear).any() and vj is None:
+        raise InputError("joint moves need joint_speed_pct", field="joint_speed_pct")
+    levels = _per_point(pl, n, "pl", dtype=np.int64)
+
+    instructions: list[Instruction] = []
+    by_point: dict[int, list[Instruction]] = {}
+    for ev in events:
+        if not 0 <= ev.before <= n:
+            raise InputError(f"event index {ev.before} outside 0..{n}", field="events")
+        by_point.setdefault(ev.before, []).append(ev.instruction)
+    for i in range(n):
+        instructions += by_point.get(i, [])
+        if linear[i]:
+            speed = Speed("V", float(v[i]) * 1000.0 * V_UNITS[v_unit])  # type: ignore[index]
+        else:
+            speed = Speed("VJ", float(vj[i]))  # type: ignore[index]
+        instructions.append(
+            Move(commands[i], (PosRef("C", i),), speed, None if levels is None else int(levels[i]))
+        )
+    instructions += by_point.get(n, [])
+    return Job(
+        name=name,
+        positions=pos_list,
+        instructions=instructions,
+        date=date,
+        comment=comment,
+        attributes=tuple(attributes),
+        groups=((group,),),
+        v_unit=v_unit if linear.any() else None,  # type: ignore[arg-type]
+    )
+
+
+# ---- splitting ---------------------------------------------------------------------------------------
+
+_LOCAL_REF_TEXT = re.compile(r"\b(C|BC|EC)\d{5}\b")
+
+
+def part_name(name: str, number: int, count: int, profile: ControllerProfile) -> str:
+    """Name of part ``number`` (1-based) of ``count``: ``NAME_1``, shortened to fit the profile."""
+    suffix = f"_{number:0{len(str(count))}d}"
+    return name[: profile.max_name_length - len(suffix)] + suffix
+
+
+def _refs(ins: Instruction) -> list[PosRef]:
+    out = []
+    m = ins if isinstance(ins, Move) else None
+    while m is not None:
+        out += m.targets
+        m = m.plus
+    return out
+
+
+def _units(job: Job) -> list[list[int]]:
+    """Instruction indices grouped into pieces a split may not cut: a run of MOVC (an arc) stays whole."""
+    units: list[list[int]] = []
+    in_arc = False
+    for i, ins in enumerate(job.instructions):
+        if isinstance(ins, Verbatim) and _LOCAL_REF_TEXT.search(ins.text):
+            raise ValidationError(
+                f"cannot split job {job.name!r}: instruction {i + 1} {ins.text!r} names a teach point but is "
+                "kept verbatim, so it cannot be renumbered"
+            )
+        is_arc = isinstance(ins, Move) and ins.command in ("MOVC", "SMOVC")
+        if isinstance(ins, Move):
+            if is_arc and in_arc:
+                units[-1].append(i)
+            else:
+                units.append([i])
+            in_arc = is_arc
+        elif in_arc:
+            units[-1].append(i)  # I/O between arc points stays with the arc
+        else:
+            units.append([i])
+    return units
+
+
+def _remap(ins: Instruction, mapping: dict[tuple[str, int], int]) -> Instruction:
+    if not isinstance(ins, Move):
+        return ins
+    targets = tuple(
+        PosRef(r.kind, mapping[(r.kind, r.index)]) if r.kind in _LOCAL else r for r in ins.targets
+    )
+    plus = None if ins.plus is None else _remap(ins.plus, mapping)
+    return Move(ins.command, targets, ins.speed, ins.pl, ins.extra, plus)  # type: ignore[arg-type]
+
+
+def split_job(job: Job, max_points: int, controller: str | ControllerProfile = "NX100") -> list[Job]:
+    """Split ``job`` into parts of at most ``max_points`` positions, called in order from a main job.
+
+    Returns ``[job]`` if it fits. Otherwise ``[main, part1, part2, ...]``: the main job (named
+    ``job.name``, no positions) holds one ``CALL JOB:`` per part; each part holds the positions its
+    instructions use, teach points (C, BC, EC) renumbered from 0, variables (P, BP, EX) unchanged.
+    Cuts fall between instructions, never inside a run of MOVC (an arc). Positions no instruction
+    uses go with the first part. Whether the controller blends (PL) across a CALL is not published [U]:
+    a part boundary may stop the robot briefly.
+    """
+    if max_points < 1:
+        raise ValueError(f"max_points must be >= 1, got {max_points}")
+    if len(job.positions) <= max_points:
+        return [job]
+    profile = PROFILES[controller.upper()] if isinstance(controller, str) else controller
+    by_key = {(p.kind, p.index): p for p in job.positions}
+    order = {(p.kind, p.index): i for i, p in enumerate(job.positions)}
+    used = {(r.kind, r.index) for ins in job.instructions for r in _refs(ins)}
+    missing = sorted(used - set(by_key))
+    if missing:
+        raise ValidationError(f"cannot split job {job.name!r}: {PosRef(*missing[0])} is not in the position tables")
+    unused = [k for k in by_key if k not in used]
+
+    chunks: list[tuple[list[int], set[tuple[str, int]]]] = []
+    current: list[int] = []
+    keys: set[tuple[str, int]] = set(unused)
+    for unit in _units(job):
+        unit_keys = {(r.kind, r.index) for i in unit for r in _refs(job.instructions[i])}
+        if len(unit_keys) > max_points:
+            raise ValidationError(
+                f"cannot split job {job.name!r}: instructions {unit[0] + 1}..{unit[-1] + 1} (one arc) use "
+                f"{len(unit_keys)} positions, more than max_points={max_points}"
+            )
+        if current and len(keys | unit_keys) > max_points:
+            chunks.append((current, keys))
+            current, keys = [], set()
+        current += unit
+        keys |= unit_keys
+    if current or keys:
+        chunks.append((current, keys))
+
+    count = len(chunks)
+    parts = []
+    for number, (indices, part_keys) in enumerate(chunks, start=1):
+        ordered = sorted(part_keys, key=order.__getitem__)
+        mapping: dict[tuple[str, int], int] = {}
+        next_index = dict.fromkeys(_LOCAL, 0)
+        positions = []
+        for key in ordered:
+            pos = by_key[key]
+            if pos.kind in _LOCAL:
+                mapping[key] = next_index[pos.kind]
+                next_index[pos.kind] += 1
+                pos = Position(pos.kind, mapping[key], pos.values, pos.postype, pos.tool, pos.user, pos.rconf)
+            positions.append(pos)
+        name = part_name(job.name, number, count, profile)
+        parts.append(
+            job.copy(
+                name=name,
+                positions=positions,
+                instructions=[_remap(job.instructions[i], mapping) for i in indices],
+                comment=f"{job.name} part {number}/{count}"[: profile.max_comment_length],
+            )
+        )
+    main = job.copy(positions=[], instructions=[Call(p.name) for p in parts])
+    return [main, *parts]

@@ -1,0 +1,356 @@
+"""INFORM text -> Job: reads any job file into the model, tolerating what real files contain.
+
+Tolerated: CRLF, CR, LF and mixed line endings; blank lines; header lines (``///TOOL``, ``///USER``,
+``///POSTYPE``, ``///RCONF``) that change between positions or precede none; multi-group jobs (``+MOVJ``,
+station and base tables); P variables with 4 or 5 digits; instructions it does not know (kept verbatim);
+non-ASCII bytes in comments (read as Latin-1; the writer refuses them). Malformed structure raises
+:class:`hp6glue.errors.InputError` naming the file, the line and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from datetime import datetime
+from pathlib import Path
+
+from ..errors import InputError
+from .model import (
+    MOVE_COMMANDS,
+    POSITION_KINDS,
+    POSTYPES,
+    Call,
+    Comment,
+    Dout,
+    Instruction,
+    Job,
+    Move,
+    Position,
+    PosRef,
+    Pulse,
+    Speed,
+    Timer,
+    Verbatim,
+    Wait,
+)
+
+__all__ = ["parse_job", "parse_instruction"]
+
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+_POSITION = re.compile(r"^(C|BC|EC|P|BP|EX)(\d+)=(.*)$")
+_SPEED = re.compile(r"^(V|VJ|VR|VE)=([0-9]+(?:\.[0-9]*)?|\.[0-9]+)$")
+_NUMBER = r"([0-9]+(?:\.[0-9]*)?)"
+_DOUT = re.compile(r"^DOUT OT#\((\d+)\) (ON|OFF)$")
+_PULSE = re.compile(rf"^PULSE OT#\((\d+)\)(?: T={_NUMBER})?$")
+_WAIT = re.compile(rf"^WAIT (IN|OT)#\((\d+)\)=(ON|OFF)(?: T={_NUMBER})?$")
+_TIMER = re.compile(rf"^TIMER T={_NUMBER}$")
+_CALL = re.compile(r"^CALL JOB:(\S+)(?: (.+))?$")
+_GROUP = re.compile(r"^///GROUP(\d+)(?: (.*))?$")
+_DATE_FORMAT = "%Y/%m/%d %H:%M"
+
+
+def _parse_move(tokens: list[str]) -> Move | None:
+    """A motion from its tokens, or None if they are not in the form ``CMD REFS [speed] [PL=n] [tags]``."""
+    for k, tok in enumerate(tokens[1:], start=1):
+        if tok.startswith("+"):
+            head = _parse_move(tokens[:k])
+            plus = _parse_move([tok[1:], *tokens[k + 1 :]])
+            if head is None or plus is None or head.plus is not None:
+                return None
+            return Move(head.command, head.targets, head.speed, head.pl, head.extra, plus)
+    if not tokens or tokens[0] not in MOVE_COMMANDS:
+        return None
+    i = 1
+    targets = []
+    while i < len(tokens) and (ref := PosRef.parse(tokens[i])) is not None:
+        targets.append(ref)
+        i += 1
+    if not targets:
+        return None
+    speed: Speed | None = None
+    pl: int | None = None
+    extra: list[str] = []
+    for tok in tokens[i:]:
+        m = _SPEED.match(tok)
+        if m and speed is None and pl is None and not extra:
+            speed = Speed(m.group(1), float(m.group(2)))  # type: ignore[arg-type]
+        elif re.fullmatch(r"PL=\d+", tok) and pl is None and not extra:
+            pl = int(tok[3:])
+        elif re.match(r"^(V|VJ|VR|VE|PL)=", tok):
+            return None  # a speed or PL given by a variable or out of order: keep the line verbatim
+        else:
+            extra.append(tok)
+    return Move(tokens[0], tuple(targets), speed, pl, tuple(extra))
+
+
+def parse_instruction(line: str) -> Instruction:
+    """One instruction line (without line ending) -> its model object (``Verbatim`` if unknown)."""
+    if line.startswith("'"):
+        return Comment(line[1:])
+    norm = " ".join(line.split())
+    tokens = norm.split(" ")
+    if tokens[0] in MOVE_COMMANDS:
+        move = _parse_move(tokens)
+        if move is not None:
+            return move
+    elif (m := _DOUT.match(norm)) is not None:
+        return Dout(int(m.group(1)), m.group(2) == "ON")
+    elif (m := _PULSE.match(norm)) is not None:
+        return Pulse(int(m.group(1)), None if m.group(2) is None else float(m.group(2)))
+    elif (m := _WAIT.match(norm)) is not None:
+        timeout = None if m.group(4) is None else float(m.group(4))
+        return Wait(int(m.group(2)), m.group(3) == "ON", m.group(1), timeout)  # type: ignore[arg-type]
+    elif (m := _TIMER.match(norm)) is not None:
+        return Timer(float(m.group(1)))
+    elif (m := _CALL.match(norm)) is not None:
+        return Call(m.group(1), m.group(2))
+    return Verbatim(line)
+
+
+def _read_text(path_or_text: str | bytes | os.PathLike[str]) -> tuple[str, str | None]:
+    """The job text and the file it came from (None for text given directly)."""
+    if isinstance(path_or_text, bytes):
+        data, path = path_or_text, None
+    elif isinstance(path_or_text, str) and (
+        "\n" in path_or_text or "\r" in path_or_text or path_or_text.lstrip("\ufeff \t").startswith("/JOB")
+    ):
+        return path_or_text.lstrip("\ufeff"), None
+    else:
+        path = str(path_or_text)
+        data = Path(path).read_bytes()
+    try:
+        text = data.decode("ascii")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")  # keep the bytes; write_job's ascii rule reports them
+    return text.lstrip("\ufeff"), path
+
+
+class _Lines:
+    """Numbered lines with look-ahead; blank lines skipped."""
+
+    def __init__(self, text: str, path: str | None) -> None:
+        self.lines = _LINE_BREAK.split(text)
+        self.path = path
+        self.i = 0
+
+    def error(self, message: str, number: int | None = None, field: str | None = None) -> InputError:
+        return InputError(message, path=self.path, line=number if number is not None else self.i, field=field)
+
+    def peek(self) -> tuple[int, str] | None:
+        while self.i < len(self.lines) and not self.lines[self.i].strip():
+            self.i += 1
+        if self.i >= len(self.lines):
+            return None
+        return self.i + 1, self.lines[self.i]
+
+    def next(self, expected: str) -> tuple[int, str]:
+        item = self.peek()
+        if item is None:
+            raise self.error(f"the job ends where {expected} was expected", len(self.lines))
+        self.i += 1
+        return item
+
+
+def _int(text: str, lines: _Lines, number: int, field: str) -> int:
+    try:
+        return int(text.strip())
+    except ValueError:
+        raise lines.error(f"expected an integer, got {text.strip()!r}", number, field) from None
+
+
+def _header_value(line: str, key: str) -> str | None:
+    """The value of ``///KEY value`` (``""`` for a bare ``///KEY``), None if the line is another key."""
+    if line == key:
+        return ""
+    if line.startswith(key + " "):
+        return line[len(key) + 1 :].strip()
+    return None
+
+
+def parse_job(path_or_text: str | bytes | os.PathLike[str]) -> Job:
+    """Read an INFORM job from a file path, its bytes or its text.
+
+    Parameters
+    ----------
+    path_or_text : str, bytes or path-like
+        A path, or the job itself (a string containing a line break or starting with ``/JOB``).
+
+    Returns
+    -------
+    Job
+
+    Raises
+    ------
+    hp6glue.errors.InputError
+        Malformed input; the message names the file, the 1-based line and the field.
+    FileNotFoundError
+        The path does not exist.
+    """
+    text, path = _read_text(path_or_text)
+    lines = _Lines(text, path)
+
+    number, line = lines.next("/JOB")
+    if line.strip() != "/JOB":
+        raise lines.error(f"expected '/JOB' on the first line, got {line.strip()!r}", number)
+    number, line = lines.next("//NAME")
+    name = _header_value(line.strip(), "//NAME")
+    if not name:
+        raise lines.error(f"expected '//NAME <name>', got {line.strip()!r}", number, "NAME")
+    number, line = lines.next("//POS")
+    if line.strip() != "//POS":
+        raise lines.error(f"expected '//POS', got {line.strip()!r}", number)
+    npos_line, line = lines.next("///NPOS")
+    npos_text = _header_value(line.strip(), "///NPOS")
+    if npos_text is None:
+        raise lines.error(f"expected '///NPOS C,BC,EC,P,BP,EX', got {line.strip()!r}", npos_line, "NPOS")
+    npos = [_int(v, lines, npos_line, "NPOS") for v in npos_text.split(",")]
+    if len(npos) != len(POSITION_KINDS):
+        raise lines.error(f"///NPOS needs 6 counts (C,BC,EC,P,BP,EX), got {len(npos)}", npos_line, "NPOS")
+
+    positions = _parse_positions(lines)
+    counts = [sum(1 for p in positions if p.kind == k) for k in POSITION_KINDS]
+    if counts != npos:
+        diff = ", ".join(
+            f"{k}: NPOS {n}, file {c}" for k, n, c in zip(POSITION_KINDS, npos, counts, strict=True) if n != c
+        )
+        raise lines.error(f"///NPOS does not match the position tables ({diff})", npos_line, "NPOS")
+
+    job = Job(name=name, positions=positions, attributes=(), groups=())
+    _parse_inst_header(lines, job)
+    job.instructions = _parse_instructions(lines)
+    return job
+
+
+def _parse_positions(lines: _Lines) -> list[Position]:
+    positions: list[Position] = []
+    tool: int | None = None
+    user: int | None = None
+    postype: str | None = None
+    data: str | None = None  # "PULSE" or "RECTAN"
+    rconf: tuple[int, ...] | None = None
+    while True:
+        number, raw = lines.next("//INST")
+        line = raw.strip()
+        if line == "//INST":
+            return positions
+        if (m := _POSITION.match(line)) is not None:
+            kind, index, body = m.group(1), int(m.group(2)), m.group(3)
+            label = f"{kind}{m.group(2)}"
+            fmt = data or ("PULSE" if postype == "PULSE" else None)
+            if fmt is None:
+                raise lines.error(f"{label} comes before ///POSTYPE and ///PULSE or ///RECTAN", number, label)
+            kind_of_type = postype or ("PULSE" if fmt == "PULSE" else None)
+            if kind_of_type is None:
+                raise lines.error(f"{label}: RECTAN data without ///POSTYPE", number, label)
+            if (kind_of_type == "PULSE") != (fmt == "PULSE"):
+                raise lines.error(
+                    f"{label}: ///POSTYPE {kind_of_type} does not fit ///{fmt} data", number, label
+                )
+            values = _parse_values(body, fmt, lines, number, label)
+            is_user = kind_of_type == "USER"
+            positions.append(
+                Position(
+                    kind=kind,
+                    index=index,
+                    values=values,
+                    postype=kind_of_type,
+                    tool=tool,
+                    user=user if is_user else None,
+                    rconf=None if fmt == "PULSE" else rconf,
+                )
+            )
+            continue
+        if (value := _header_value(line, "///TOOL")) is not None:
+            tool = _int(value, lines, number, "TOOL")
+        elif (value := _header_value(line, "///USER")) is not None:
+            user = _int(value, lines, number, "USER")
+        elif (value := _header_value(line, "///POSTYPE")) is not None:
+            if value not in POSTYPES:
+                raise lines.error(
+                    f"unknown ///POSTYPE {value!r} (expected one of {', '.join(POSTYPES)})", number, "POSTYPE"
+                )
+            postype = value
+        elif line == "///PULSE":
+            data = "PULSE"
+        elif line == "///RECTAN":
+            data = "RECTAN"
+        elif (value := _header_value(line, "///RCONF")) is not None:
+            rconf = tuple(_int(v, lines, number, "RCONF") for v in value.split(","))
+        elif line.startswith("//"):
+            raise lines.error(f"unknown line in the position section: {line!r}", number)
+        else:
+            raise lines.error(f"expected a position line like 'C00000=...' or '//INST', got {line!r}", number)
+
+
+def _parse_values(body: str, fmt: str, lines: _Lines, number: int, label: str) -> tuple[float, ...]:
+    parts = body.split(",")
+    if fmt == "PULSE":
+        out: list[float] = []
+        for part in parts:
+            try:
+                out.append(int(part.strip()))
+            except ValueError:
+                raise lines.error(f"pulse values are integers, got {part.strip()!r}", number, label) from None
+        return tuple(out)
+    values = []
+    for part in parts:
+        try:
+            v = float(part.strip())
+        except ValueError:
+            raise lines.error(f"expected a number, got {part.strip()!r}", number, label) from None
+        if not math.isfinite(v):
+            raise lines.error(f"expected a finite number, got {part.strip()!r}", number, label)
+        values.append(v)
+    return tuple(values)
+
+
+def _parse_inst_header(lines: _Lines, job: Job) -> None:
+    groups: list[tuple[str, ...]] = []
+    extra: list[str] = []
+    while True:
+        item = lines.peek()
+        if item is None:
+            raise lines.error("the job ends before NOP", len(lines.lines))
+        number, raw = item
+        line = raw.strip()
+        if not line.startswith("//"):
+            break
+        lines.i += 1
+        if (value := _header_value(line, "///DATE")) is not None:
+            try:
+                job.date = datetime.strptime(value, _DATE_FORMAT)
+            except ValueError:
+                raise lines.error(f"expected 'YYYY/MM/DD HH:MM', got {value!r}", number, "DATE") from None
+        elif line.startswith("///COMM"):
+            job.comment = raw.rstrip("\r\n")[raw.index("///COMM") + 7 :].removeprefix(" ")
+        elif (value := _header_value(line, "///ATTR")) is not None:
+            job.attributes = tuple(a.strip() for a in value.split(",") if a.strip())
+        elif (m := _GROUP.match(line)) is not None:
+            if int(m.group(1)) != len(groups) + 1:
+                raise lines.error(f"expected ///GROUP{len(groups) + 1}, got {line!r}", number, "GROUP")
+            groups.append(tuple(g.strip() for g in (m.group(2) or "").split(",") if g.strip()))
+        else:
+            extra.append(line)
+    job.groups = tuple(groups)
+    job.extra_header = tuple(extra)
+    number, line = lines.next("NOP")
+    if line.strip() != "NOP":
+        raise lines.error(f"expected 'NOP' as the first instruction, got {line.strip()!r}", number)
+
+
+def _parse_instructions(lines: _Lines) -> list[Instruction]:
+    out: list[Instruction] = []
+    while True:
+        item = lines.peek()
+        if item is None:
+            raise lines.error("the job has no END", len(lines.lines))
+        number, raw = item
+        lines.i += 1
+        if raw.strip() == "END":
+            break
+        text = raw.lstrip()
+        out.append(parse_instruction(text if text.startswith("'") else text.rstrip()))
+    if (rest := lines.peek()) is not None:
+        raise lines.error(f"text after END: {rest[1].strip()!r}", rest[0])
+    return out

@@ -1,0 +1,203 @@
+"""Job -> INFORM text through the Jinja2 templates in ``templates/``, after checking the controller rules.
+
+The writer is deterministic: the same job and options give the same bytes (pass ``date`` or set
+``Job.date``). Output is ASCII with CRLF line endings; ``///NPOS`` is computed from the tables.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Iterable
+from datetime import UTC, datetime
+from pathlib import Path
+
+import jinja2
+
+from ..io import atomic_write
+from .model import Job, Position
+from .profiles import ControllerProfile, WriteOptions, resolve_options
+from .rules import RuleViolation, check_job, raise_for_violations
+
+__all__ = ["write_job", "write_program", "save_job", "format_fixed"]
+
+DATE_FORMAT = "%Y/%m/%d %H:%M"
+
+
+def format_fixed(value: float, decimals: int) -> str:
+    """``value`` with ``decimals`` decimals; a value that rounds to zero is written without a minus sign."""
+    text = f"{float(value):.{decimals}f}"
+    if text.startswith("-") and not text.strip("-0."):
+        text = text[1:]
+    return text
+
+
+@functools.lru_cache(maxsize=8)
+def _environment(template_dir: str | None) -> jinja2.Environment:
+    loaders: list[jinja2.BaseLoader] = []
+    if template_dir is not None:
+        loaders.append(jinja2.FileSystemLoader(template_dir))
+    loaders.append(jinja2.PackageLoader("hp6glue.inform", "templates"))
+    env = jinja2.Environment(
+        loader=jinja2.ChoiceLoader(loaders),
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        undefined=jinja2.StrictUndefined,
+        autoescape=False,
+    )
+    env.filters["fixed"] = format_fixed
+    return env
+
+
+class _PositionLine:
+    """What the template needs for one position line."""
+
+    __slots__ = ("header", "label", "values")
+
+    def __init__(self, header: list[tuple[str, str | None]], label: str, values: list[str]) -> None:
+        self.header = header
+        self.label = label
+        self.values = values
+
+
+def _format_values(pos: Position, angle_decimals: int) -> list[str]:
+    if pos.is_pulse:
+        return [str(int(v)) for v in pos.values]
+    # X, Y, Z in mm; Rx, Ry, Rz in degrees; further values (external axes) in mm.
+    return [
+        format_fixed(v, angle_decimals if 3 <= i < 6 else 3) for i, v in enumerate(pos.values)
+    ]
+
+
+def _position_lines(positions: Iterable[Position], p_digits: int, angle_decimals: int) -> list[_PositionLine]:
+    """Each position with the header lines that must precede it (only where the state changes)."""
+    out = []
+    user = tool = postype = rconf = None
+    for pos in positions:
+        header: list[tuple[str, str | None]] = []
+        if pos.postype == "USER" and pos.user is not None and pos.user != user:
+            user = pos.user
+            header.append(("USER", str(user)))
+        if pos.tool is not None and pos.tool != tool:
+            tool = pos.tool
+            header.append(("TOOL", str(tool)))
+        type_changed = pos.postype != postype
+        if type_changed:
+            postype = pos.postype
+            header.append(("POSTYPE", postype))
+            header.append(("PULSE" if pos.is_pulse else "RECTAN", None))
+        if not pos.is_pulse and pos.rconf is not None and (type_changed or pos.rconf != rconf):
+            rconf = pos.rconf
+            header.append(("RCONF", ",".join(str(v) for v in rconf)))
+        out.append(_PositionLine(header, pos.table_label(p_digits), _format_values(pos, angle_decimals)))
+    return out
+
+
+def _job_date(job: Job, opts: WriteOptions) -> datetime:
+    if opts.date is not None:
+        return opts.date
+    if job.date is not None:
+        return job.date
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")  # reproducible-builds convention
+    if epoch:
+        return datetime.fromtimestamp(int(epoch), UTC).replace(tzinfo=None)
+    return datetime.now()
+
+
+def _render(job: Job, profile: ControllerProfile, opts: WriteOptions) -> str:
+    env = _environment(None if opts.template_dir is None else str(opts.template_dir))
+    text = env.get_template("job.jbi.j2").render(
+        job=job,
+        npos=job.npos,
+        positions=_position_lines(job.positions, profile.p_digits, opts.angle_decimals),
+        date=_job_date(job, opts).strftime(DATE_FORMAT),
+    )
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return "\r\n".join(lines) + "\r\n"
+
+
+def _ascii_violations(text: str) -> list[RuleViolation]:
+    if text.isascii():
+        return []
+    out = []
+    for number, line in enumerate(text.split("\r\n"), start=1):
+        bad = sorted({c for c in line if not c.isascii()})
+        if bad:
+            out.append(RuleViolation("ascii", f"line {number} {line!r}: non-ASCII {''.join(bad)!r}"))
+    return out
+
+
+def write_job(job: Job, controller: str | ControllerProfile = "NX100", **options) -> str:
+    """Check ``job`` against the controller's rules and render it as INFORM text.
+
+    Parameters
+    ----------
+    job : Job
+    controller : {"NX100", "DX200"} or ControllerProfile
+        Profile of the target controller (name length, tool/user ranges, RCONF length, ...).
+    **options
+        Fields of :class:`hp6glue.inform.WriteOptions`: ``v_unit``, ``date``, ``rconf_length``,
+        ``max_points``, speed ranges, ``angle_decimals``, ``template_dir``.
+
+    Returns
+    -------
+    str
+        The job text, ASCII, CRLF line endings, ending with ``END\\r\\n``.
+
+    Raises
+    ------
+    hp6glue.errors.ValidationError
+        A rule is broken (its ``checks`` list every :class:`RuleViolation`; the message names the rules).
+    """
+    profile, opts = resolve_options(controller, options)
+    violations = check_job(job, profile, opts)
+    raise_for_violations(job, profile, violations)
+    text = _render(job, profile, opts)
+    raise_for_violations(job, profile, _ascii_violations(text))
+    return text
+
+
+def write_program(job: Job, controller: str | ControllerProfile = "NX100", **options) -> dict[str, str]:
+    """Render ``job``, split into parts called from a main job if it has more than ``max_points`` positions.
+
+    Returns
+    -------
+    dict
+        Job name -> text; parts first, the main job (named ``job.name``) last.
+    """
+    from .build import split_job
+
+    profile, opts = resolve_options(controller, options)
+    jobs = split_job(job, opts.max_points, controller=profile)
+    texts = {}
+    for part in jobs[1:] + jobs[:1]:  # parts first, main job last
+        texts[part.name] = write_job(part, profile, **options)
+    return texts
+
+
+def save_job(
+    job: Job, path: str | os.PathLike[str], controller: str | ControllerProfile = "NX100", **options
+) -> list[Path]:
+    """Write ``job`` to ``path`` (a ``.JBI`` file or a folder) atomically, with its parts if it is split.
+
+    Every job is rendered and checked before the first file is written; parts are written before the
+    main job, so a controller never sees a main job whose parts are missing.
+
+    Returns
+    -------
+    list of Path
+        The files written, main job last.
+    """
+    texts = write_program(job, controller, **options)
+    target = Path(path)
+    folder = target if target.is_dir() or not target.suffix else target.parent
+    written = []
+    for name, text in texts.items():
+        file = target if (name == job.name and target.suffix) else folder / f"{name}.JBI"
+        with atomic_write(file, "w", encoding="ascii", newline="") as f:
+            f.write(text)
+        written.append(file)
+    return written
