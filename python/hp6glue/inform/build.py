@@ -22,12 +22,12 @@ from .profiles import PROFILES, V_UNITS, ControllerProfile
 __all__ = [
     "IoEvent",
     "job_from_program",
-    "poses_to_rectan",
-    "rectan_to_poses",
     "joints_to_pulses",
-    "pulses_to_joints",
-    "split_job",
     "part_name",
+    "poses_to_rectan",
+    "pulses_to_joints",
+    "rectan_to_poses",
+    "split_job",
 ]
 
 _LINEAR = ("MOVL", "MOVC", "MOVS")
@@ -335,7 +335,9 @@ def split_job(job: Job, max_points: int, controller: str | ControllerProfile = "
     used = {(r.kind, r.index) for ins in job.instructions for r in _refs(ins)}
     missing = sorted(used - set(by_key))
     if missing:
-        raise ValidationError(f"cannot split job {job.name!r}: {PosRef(*missing[0])} is not in the position tables")
+        raise ValidationError(
+            f"cannot split job {job.name!r}: {PosRef(*missing[0])} is not in the position tables"
+        )
     unused = [k for k in by_key if k not in used]
 
     chunks: list[tuple[list[int], set[tuple[str, int]]]] = []

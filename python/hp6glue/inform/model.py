@@ -24,22 +24,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "MOVE_COMMANDS",
     "POSITION_KINDS",
     "POSTYPES",
-    "MOVE_COMMANDS",
-    "PosRef",
-    "Position",
-    "Speed",
-    "Move",
-    "Dout",
-    "Pulse",
-    "Wait",
-    "Timer",
     "Call",
     "Comment",
-    "Verbatim",
+    "Dout",
     "Instruction",
     "Job",
+    "Move",
+    "PosRef",
+    "Position",
+    "Pulse",
+    "Speed",
+    "Timer",
+    "Verbatim",
+    "Wait",
 ]
 
 #: Position tables in ``///NPOS`` order: robot teach points, base points, station points, P variables,

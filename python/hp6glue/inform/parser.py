@@ -35,7 +35,7 @@ from .model import (
     Wait,
 )
 
-__all__ = ["parse_job", "parse_instruction"]
+__all__ = ["parse_instruction", "parse_job"]
 
 _LINE_BREAK = re.compile(r"\r\n|\r|\n")
 _POSITION = re.compile(r"^(C|BC|EC|P|BP|EX)(\d+)=(.*)$")
@@ -322,7 +322,7 @@ def _parse_inst_header(lines: _Lines, job: Job) -> None:
                 job.date = datetime.strptime(value, _DATE_FORMAT)
             except ValueError:
                 raise lines.error(f"expected 'YYYY/MM/DD HH:MM', got {value!r}", number, "DATE") from None
-        elif line.startswith("///COMM"):
+        elif line == "///COMM" or line.startswith("///COMM "):
             job.comment = raw.rstrip("\r\n")[raw.index("///COMM") + 7 :].removeprefix(" ")
         elif (value := _header_value(line, "///ATTR")) is not None:
             job.attributes = tuple(a.strip() for a in value.split(",") if a.strip())
@@ -345,7 +345,7 @@ def _parse_instructions(lines: _Lines) -> list[Instruction]:
         item = lines.peek()
         if item is None:
             raise lines.error("the job has no END", len(lines.lines))
-        number, raw = item
+        _, raw = item
         lines.i += 1
         if raw.strip() == "END":
             break

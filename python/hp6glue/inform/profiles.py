@@ -12,7 +12,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Literal
 
-__all__ = ["ControllerProfile", "PROFILES", "WriteOptions", "V_UNITS", "resolve_options"]
+__all__ = ["PROFILES", "V_UNITS", "ControllerProfile", "WriteOptions", "resolve_options"]
 
 #: Units the controller may be set to for ``V=``; the factor converts mm/s into that unit.
 V_UNITS: dict[str, float] = {"mm/s": 1.0, "cm/min": 6.0}
@@ -118,7 +118,9 @@ class WriteOptions:
     template_dir: str | Path | None = None
 
 
-def resolve_options(controller: str | ControllerProfile, options: dict) -> tuple[ControllerProfile, WriteOptions]:
+def resolve_options(
+    controller: str | ControllerProfile, options: dict
+) -> tuple[ControllerProfile, WriteOptions]:
     """The profile named by ``controller`` and the options given as keywords (TypeError if unknown)."""
     if isinstance(controller, ControllerProfile):
         profile = controller

@@ -14,7 +14,7 @@ from ..errors import ValidationError
 from .model import Call, Job, Move, PosRef
 from .profiles import V_UNITS, ControllerProfile, WriteOptions
 
-__all__ = ["RULES", "RuleViolation", "check_job", "raise_for_violations", "check_name"]
+__all__ = ["RULES", "RuleViolation", "check_job", "check_name", "raise_for_violations"]
 
 #: Every rule name and what it requires.
 RULES: dict[str, str] = {
@@ -122,7 +122,11 @@ def check_job(job: Job, profile: ControllerProfile, opts: WriteOptions) -> list[
         seen.add(key)
         digits = 5 if pos.kind in ("C", "BC", "EC") else profile.p_digits
         if not 0 <= pos.index < 10**digits:
-            out.append(RuleViolation("position-number", f"{where}: number {pos.index} needs more than {digits} digits"))
+            out.append(
+                RuleViolation(
+                    "position-number", f"{where}: number {pos.index} needs more than {digits} digits"
+                )
+            )
         if pos.tool is not None and not profile.tool_range[0] <= pos.tool <= profile.tool_range[1]:
             lo, hi = profile.tool_range
             out.append(RuleViolation("tool-range", f"{where}: ///TOOL {pos.tool} outside {lo}..{hi} ({p})"))
@@ -138,12 +142,17 @@ def check_job(job: Job, profile: ControllerProfile, opts: WriteOptions) -> list[
             if not pos.values or not all(
                 isinstance(v, int) or (isinstance(v, float) and v.is_integer()) for v in pos.values
             ):
-                out.append(RuleViolation("values", f"{where}: PULSE values must be integers, got {pos.values}"))
+                out.append(
+                    RuleViolation("values", f"{where}: PULSE values must be integers, got {pos.values}")
+                )
         else:
             needed = 6 if pos.kind in ("C", "P") else None
             if needed is not None and len(pos.values) != needed:
                 out.append(
-                    RuleViolation("values", f"{where}: RECTAN needs {needed} values (X,Y,Z,Rx,Ry,Rz), got {len(pos.values)}")
+                    RuleViolation(
+                        "values",
+                        f"{where}: RECTAN needs {needed} values (X,Y,Z,Rx,Ry,Rz), got {len(pos.values)}",
+                    )
                 )
             if not all(math.isfinite(v) for v in pos.values):
                 out.append(RuleViolation("values", f"{where}: values must be finite, got {pos.values}"))
@@ -159,7 +168,11 @@ def check_job(job: Job, profile: ControllerProfile, opts: WriteOptions) -> list[
                         )
                     )
                 if any(v not in (0, 1) for v in pos.rconf):
-                    out.append(RuleViolation("rconf-flags", f"{where}: ///RCONF values must be 0 or 1, got {pos.rconf}"))
+                    out.append(
+                        RuleViolation(
+                            "rconf-flags", f"{where}: ///RCONF values must be 0 or 1, got {pos.rconf}"
+                        )
+                    )
 
     if len(job.positions) > opts.max_points:
         out.append(
@@ -191,7 +204,7 @@ def _check_instructions(
     for number, ins in enumerate(job.instructions, start=1):
         if isinstance(ins, Call):
             out += [
-                RuleViolation(v.name, f"instruction {number} (CALL): {v.message}")
+                RuleViolation("call-name", f"instruction {number} (CALL): {v.message}")
                 for v in check_name(ins.job, profile, "called job")
             ]
             continue
@@ -218,7 +231,9 @@ def _check_instructions(
                 elif s.kind == "VR":
                     lo, hi = opts.rotation_speed_range_deg_s
                     if not _in(s.value, lo, hi):
-                        out.append(RuleViolation("speed-vr", f"{where}: VR={s.value} deg/s outside {lo}..{hi}"))
+                        out.append(
+                            RuleViolation("speed-vr", f"{where}: VR={s.value} deg/s outside {lo}..{hi}")
+                        )
                 elif s.kind == "V":
                     if v_unit is None:
                         if not unit_reported:

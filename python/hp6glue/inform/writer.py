@@ -19,7 +19,7 @@ from .model import Job, Position
 from .profiles import ControllerProfile, WriteOptions, resolve_options
 from .rules import RuleViolation, check_job, raise_for_violations
 
-__all__ = ["write_job", "write_program", "save_job", "format_fixed"]
+__all__ = ["format_fixed", "save_job", "write_job", "write_program"]
 
 DATE_FORMAT = "%Y/%m/%d %H:%M"
 
@@ -65,9 +65,7 @@ def _format_values(pos: Position, angle_decimals: int) -> list[str]:
     if pos.is_pulse:
         return [str(int(v)) for v in pos.values]
     # X, Y, Z in mm; Rx, Ry, Rz in degrees; further values (external axes) in mm.
-    return [
-        format_fixed(v, angle_decimals if 3 <= i < 6 else 3) for i, v in enumerate(pos.values)
-    ]
+    return [format_fixed(v, angle_decimals if 3 <= i < 6 else 3) for i, v in enumerate(pos.values)]
 
 
 def _position_lines(positions: Iterable[Position], p_digits: int, angle_decimals: int) -> list[_PositionLine]:
