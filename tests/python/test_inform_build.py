@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from hp6glue.errors import InputError, ValidationError
@@ -154,6 +156,34 @@ def test_split_keeps_every_move_in_order_and_parts_within_max_points():
     for part in parts:  # teach points renumbered from 0 in each part
         assert [p.index for p in part.positions] == list(range(part.point_count))
     assert split_job(job, 25) == [job]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(2, 40),
+    st.integers(1, 12),
+    st.lists(st.sampled_from(["MOVJ", "MOVL", "MOVC"]), min_size=40, max_size=40),
+)
+def test_split_parts_replay_the_program(n, max_points, kinds):
+    job = line_job(n, moves=kinds[:n])
+    try:
+        jobs = split_job(job, max_points)
+    except ValidationError as exc:
+        assert "one arc" in str(exc)
+        return
+    parts = jobs[1:] or jobs
+    assert all(p.point_count <= max_points for p in parts) or len(jobs) == 1
+    replay = [
+        (i.command, part.position(i.targets[0]).values, i.speed) if isinstance(i, Move) else i
+        for part in parts
+        for i in part.instructions
+    ]
+    assert replay == [
+        (i.command, job.position(i.targets[0]).values, i.speed) if isinstance(i, Move) else i
+        for i in job.instructions
+    ]
+    for text in write_program(job, max_points=max_points).values():
+        assert parse_job(text).point_count <= max(max_points, 0) or len(jobs) == 1
 
 
 def test_split_never_cuts_an_arc():

@@ -32,7 +32,7 @@ printable = st.text(st.characters(min_codepoint=32, max_codepoint=126), max_size
 mm = st.integers(-3_000_000, 3_000_000).map(lambda k: k / 1000)
 deg = st.integers(-1_800_000, 1_800_000).map(lambda k: k / 10_000)
 pulses = st.integers(-500_000, 500_000)
-seconds = st.integers(0, 99_999).map(lambda k: k / 100)
+seconds = st.integers(0, 65_535).map(lambda k: k / 100)
 VENDOR_LINES = [
     "ARCON ASF#(5)",
     "ARCOF AEF#(1)",

@@ -18,6 +18,8 @@ from hp6glue.inform import (
     Position,
     PosRef,
     Speed,
+    Timer,
+    Wait,
     job_from_program,
     write_job,
 )
@@ -137,6 +139,16 @@ BREAKS = {
         lambda: base_job().copy(instructions=[*base_job().instructions, Call("NOZZLECLEAN")]),
         {},
         ["instruction 4 (CALL)", "'NOZZLECLEAN' has 11 characters"],
+    ),
+    "time-range": (
+        lambda: base_job().copy(instructions=[Timer(700.0), *base_job().instructions]),
+        {},
+        ["instruction 1 (TIMER)", "T=700.0 s outside 0.0..655.35 s"],
+    ),
+    "signal-range": (
+        lambda: base_job().copy(instructions=[*base_job().instructions, Wait(0, True, "IN")]),
+        {},
+        ["instruction 4 (WAIT)", "IN#(0) outside 1..4096"],
     ),
     "max-points": (lambda: base_job(), {"max_points": 2}, ["3 positions", "at most 2", "split_job"]),
     "ascii": (

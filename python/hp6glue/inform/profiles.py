@@ -100,6 +100,10 @@ class WriteOptions:
         Allowed ``VJ=`` in percent; default 0.01..100.0.
     rotation_speed_range_deg_s : (float, float)
         Allowed ``VR=`` in deg/s [U]; default 0.1..180.0.
+    time_range_s : (float, float)
+        Allowed ``T=`` of TIMER, PULSE and WAIT in seconds [U]; default 0.0..655.35.
+    signal_range : (int, int)
+        Allowed numbers of ``OT#()`` / ``IN#()`` in DOUT, PULSE and WAIT [U]; default 1..4096.
     angle_decimals : int
         Decimals of Rx, Ry, Rz (real generators write 2 to 4) [U]; default 4.
     template_dir : path or None
@@ -114,6 +118,8 @@ class WriteOptions:
     linear_speed_range_mm_s: tuple[float, float] = (0.1, 1500.0)
     joint_speed_range_pct: tuple[float, float] = (0.01, 100.0)
     rotation_speed_range_deg_s: tuple[float, float] = (0.1, 180.0)
+    time_range_s: tuple[float, float] = (0.0, 655.35)
+    signal_range: tuple[int, int] = (1, 4096)
     angle_decimals: int = 4
     template_dir: str | Path | None = None
 

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import ValidationError
-from .model import Call, Job, Move, PosRef
+from .model import Call, Dout, Job, Move, PosRef, Pulse, Timer, Wait
 from .profiles import V_UNITS, ControllerProfile, WriteOptions
 
 __all__ = ["RULES", "RuleViolation", "check_job", "check_name", "raise_for_violations"]
@@ -38,6 +38,8 @@ RULES: dict[str, str] = {
     "speed-vr": "VR= inside rotation_speed_range_deg_s",
     "v-unit": "the unit of V= is configured (mm/s or cm/min) and consistent",
     "call-name": "CALL JOB: names follow the job-name rules",
+    "time-range": "T= of TIMER, PULSE and WAIT (2 decimals) inside time_range_s",
+    "signal-range": "OT#() / IN#() numbers inside signal_range",
     "max-points": "at most max_points position lines per job (longer programs are split)",
     "ascii": "the job text is ASCII only",
 }
@@ -208,6 +210,27 @@ def _check_instructions(
                 for v in check_name(ins.job, profile, "called job")
             ]
             continue
+        if isinstance(ins, (Dout, Pulse, Wait)):
+            lo, hi = opts.signal_range
+            if not lo <= ins.signal <= hi:
+                port = getattr(ins, "port", "OT")
+                out.append(
+                    RuleViolation(
+                        "signal-range",
+                        f"instruction {number} ({type(ins).__name__.upper()}): {port}#({ins.signal}) "
+                        f"outside {lo}..{hi}",
+                    )
+                )
+        if isinstance(ins, (Timer, Pulse, Wait)):
+            seconds = ins.seconds if isinstance(ins, (Timer, Pulse)) else ins.timeout
+            lo, hi = opts.time_range_s
+            if seconds is not None and not _in(round(seconds, 2), lo, hi):
+                out.append(
+                    RuleViolation(
+                        "time-range",
+                        f"instruction {number} ({type(ins).__name__.upper()}): T={seconds} s outside {lo}..{hi} s",
+                    )
+                )
         if not isinstance(ins, Move):
             continue
         move: Move | None = ins
