@@ -6,7 +6,11 @@
 #include <pybind11/stl.h>
 
 #include <cmath>
+#include <optional>
 
+#include "hp6glue/transform.hpp"
+
+#include "hp6glue/kinematics.hpp"
 #include "hp6glue/robot_model.hpp"
 #include "numpy_util.hpp"
 
@@ -26,6 +30,44 @@ std::size_t check_q(const RobotModel& m, const CArray& q, const char* name = "q"
     if (!std::isfinite(p[i]))
       throw py::value_error(std::string(name) + "[" + std::to_string(i / m.dof()) + "]: not finite");
   return n;
+}
+
+using U8Array = py::array_t<std::uint8_t>;
+
+const double* pose_or_null(const std::optional<CArray>& tool, Eigen::Matrix<double, 4, 4, Eigen::RowMajor>& buf) {
+  if (!tool) return nullptr;
+  if (tool->ndim() != 2 || tool->shape(0) != 4 || tool->shape(1) != 4)
+    throw py::value_error("tool: expected shape (4, 4), got " + hp6glue::py_util::shape_str(*tool));
+  std::copy(tool->data(), tool->data() + 16, buf.data());
+  hp6glue::check_transforms(buf.data(), 1, "tool");
+  return buf.data();
+}
+
+hp6glue::ArmGeometry geometry_or_throw(const RobotModel& m, bool allow_approximate) {
+  std::string why;
+  const auto g = hp6glue::detect_arm_geometry(m, 0.05, &why);
+  if (!g) throw py::value_error("no closed-form IK for this robot: " + why);
+  if (!allow_approximate && !g->exact())
+    throw py::value_error("the URDF departs from the closed-form layout by " + std::to_string(g->deviation) +
+                          " (m/rad): use the numeric solver seeded from the approximate closed form");
+  return *g;
+}
+
+hp6glue::RconfConvention convention(const std::string& flip_rule, bool invert_flip, bool invert_elbow,
+                                    bool invert_front, double turn_threshold, bool turn_signed) {
+  hp6glue::RconfConvention c;
+  if (flip_rule == "b_sign")
+    c.flip_rule = hp6glue::RconfConvention::FlipRule::BSign;
+  else if (flip_rule == "r_range")
+    c.flip_rule = hp6glue::RconfConvention::FlipRule::RRange;
+  else
+    throw py::value_error("flip_rule: expected 'b_sign' or 'r_range', got '" + flip_rule + "'");
+  c.invert_flip = invert_flip;
+  c.invert_elbow = invert_elbow;
+  c.invert_front = invert_front;
+  c.turn_threshold = turn_threshold;
+  c.turn_signed = turn_signed;
+  return c;
 }
 
 const char* geometry_type(hp6glue::CollisionGeometry::Type t) {
@@ -122,4 +164,229 @@ void bind_kinematics(py::module_& m) {
             return out;
           },
           py::arg("q"), "q (N, dof) -> (N, L, 4, 4) pose in the base of every link_names entry");
+
+  m.def(
+      "kin_jacobian",
+      [](const RobotModel& r, const CArray& q, const std::string& frame) {
+        const std::size_t n = check_q(r, q);
+        r.frame_anchor(frame);  // unknown frame -> ValueError before the GIL is released
+        const auto dof = static_cast<py::ssize_t>(r.dof());
+        CArray out = empty({static_cast<py::ssize_t>(n), 6, dof});
+        const double* pq = q.data();
+        double* po = out.mutable_data();
+        py::gil_scoped_release release;
+        jacobian_batch(r, pq, n, frame, po);
+        return out;
+      },
+      py::arg("model"), py::arg("q"), py::arg("frame") = "");
+  m.def(
+      "kin_arm_geometry",
+      [](const RobotModel& r, double max_deviation) -> py::object {
+        std::string why;
+        const auto g = detect_arm_geometry(r, max_deviation, &why);
+        if (!g) return py::make_tuple(py::none(), why);
+        py::dict d;
+        d["shoulder"] = Eigen::Vector2d(g->shoulder);
+        d["upper_arm"] = Eigen::Vector2d(g->upper_arm);
+        d["forearm"] = Eigen::Vector2d(g->forearm);
+        d["sign"] = std::vector<double>(g->sign.begin(), g->sign.end());
+        d["deviation"] = g->deviation;
+        d["exact"] = g->exact();
+        return py::make_tuple(d, std::string());
+      },
+      py::arg("model"), py::arg("max_deviation") = 0.05);
+  m.def("kin_turn_joints", &turn_joints, py::arg("model"));
+  m.def(
+      "kin_ik_slots",
+      [](const RobotModel& r, bool turns) {
+        const auto slots = ik_slots(r, turns);
+        py::array_t<int> out({static_cast<py::ssize_t>(slots.size()), py::ssize_t{4}});
+        auto a = out.mutable_unchecked<2>();
+        for (std::size_t k = 0; k < slots.size(); ++k) {
+          a(k, 0) = slots[k].shoulder;
+          a(k, 1) = slots[k].elbow;
+          a(k, 2) = slots[k].wrist;
+          a(k, 3) = static_cast<int>(slots[k].turns);
+        }
+        return out;
+      },
+      py::arg("model"), py::arg("turns") = true, "(K, 4): shoulder, elbow, wrist, turn mask of each slot");
+  m.def(
+      "kin_ik_closed_form",
+      [](const RobotModel& r, const CArray& T, const std::optional<CArray>& tool, bool turns, bool allow_approximate) {
+        const std::size_t n = batch_size(T, {4, 4}, "T");
+        const ArmGeometry g = geometry_or_throw(r, allow_approximate);
+        Eigen::Matrix<double, 4, 4, Eigen::RowMajor> tbuf;
+        const double* pt = pose_or_null(tool, tbuf);
+        const auto K = static_cast<py::ssize_t>(ik_slots(r, turns).size());
+        const auto N = static_cast<py::ssize_t>(n);
+        CArray q = empty({N, K, 6}), margin = empty({N, K}), ws = empty({N, K}), ss = empty({N, K}),
+               es = empty({N, K});
+        U8Array exists({N, K}), valid({N, K}), solver({N, K}), status({N});
+        IkOutput out;
+        out.q = q.mutable_data();
+        out.exists = exists.mutable_data();
+        out.valid = valid.mutable_data();
+        out.limit_margin = margin.mutable_data();
+        out.wrist_sing = ws.mutable_data();
+        out.shoulder_sing = ss.mutable_data();
+        out.elbow_sing = es.mutable_data();
+        out.solver = solver.mutable_data();
+        out.status = status.mutable_data();
+        const double* pT = T.data();
+        {
+          py::gil_scoped_release release;
+          check_transforms(pT, n, "T");
+          ik_closed_form(r, g, pT, n, pt, turns, out);
+        }
+        py::dict d;
+        d["q"] = q;
+        d["exists"] = exists;
+        d["valid"] = valid;
+        d["limit_margin"] = margin;
+        d["wrist_singularity"] = ws;
+        d["shoulder_singularity"] = ss;
+        d["elbow_singularity"] = es;
+        d["solver"] = solver;
+        d["status"] = status;
+        return d;
+      },
+      py::arg("model"), py::arg("T"), py::arg("tool") = py::none(), py::arg("turns") = true,
+      py::arg("allow_approximate") = false);
+  m.def(
+      "kin_ik_numeric",
+      [](const RobotModel& r, const CArray& T, const CArray& seeds, const std::optional<CArray>& tool,
+         const std::string& solver, double eps, int max_iterations, double tolerance) {
+        const std::size_t n = batch_size(T, {4, 4}, "T");
+        if (check_q(r, seeds, "seeds") != n) throw py::value_error("seeds: need one row per pose");
+        Eigen::Matrix<double, 4, 4, Eigen::RowMajor> tbuf;
+        const double* pt = pose_or_null(tool, tbuf);
+        NumericIkOptions opt;
+        if (solver == "lma")
+          opt.solver = IkSolver::KdlLma;
+        else if (solver == "nr_jl")
+          opt.solver = IkSolver::KdlNrJl;
+        else
+          throw py::value_error("solver: expected 'lma' or 'nr_jl', got '" + solver + "'");
+        opt.eps = eps;
+        opt.max_iterations = max_iterations;
+        opt.tolerance = tolerance;
+        const auto N = static_cast<py::ssize_t>(n);
+        CArray q = empty({N, static_cast<py::ssize_t>(r.dof())});
+        U8Array conv({N}), inl({N});
+        double* pq = q.mutable_data();
+        std::uint8_t *pc = conv.mutable_data(), *pi = inl.mutable_data();
+        const double *pT = T.data(), *ps = seeds.data();
+        {
+          py::gil_scoped_release release;
+          check_transforms(pT, n, "T");
+          ik_numeric(r, pT, n, pt, ps, opt, pq, pc, pi);
+        }
+        py::dict d;
+        d["q"] = q;
+        d["converged"] = conv;
+        d["in_limits"] = inl;
+        return d;
+      },
+      py::arg("model"), py::arg("T"), py::arg("seeds"), py::arg("tool") = py::none(), py::arg("solver") = "lma",
+      py::arg("eps") = 1e-10, py::arg("max_iterations") = 500, py::arg("tolerance") = 1e-9);
+  m.def(
+      "kin_rconf",
+      [](const RobotModel& r, const CArray& q, const std::string& flip_rule, bool invert_flip, bool invert_elbow,
+         bool invert_front, double turn_threshold, bool turn_signed) {
+        const std::size_t n = batch_size(q, {6}, "q");
+        const ArmGeometry g = geometry_or_throw(r, true);
+        const RconfConvention c = convention(flip_rule, invert_flip, invert_elbow, invert_front, turn_threshold, turn_signed);
+        py::array_t<std::int8_t> out({static_cast<py::ssize_t>(n), py::ssize_t{6}});
+        const double* pq = q.data();
+        std::int8_t* po = out.mutable_data();
+        py::gil_scoped_release release;
+        rconf_batch(g, c, pq, n, po);
+        return out;
+      },
+      py::arg("model"), py::arg("q"), py::arg("flip_rule") = "b_sign", py::arg("invert_flip") = false,
+      py::arg("invert_elbow") = false, py::arg("invert_front") = false, py::arg("turn_threshold") = M_PI,
+      py::arg("turn_signed") = false, "(N, 6) RCONF l, m, n, o, p, q of joint solutions (NaN rows give garbage)");
+  m.def(
+      "kin_path_ik",
+      [](const RobotModel& r, const CArray& T, const std::optional<CArray>& tool, std::vector<double> max_step,
+         double spin_min, double spin_max, double spin_step, double wrist_sing, double shoulder_sing, double elbow_sing,
+         std::vector<double> q_start, int start_branch) {
+        const std::size_t n = batch_size(T, {4, 4}, "T");
+        const ArmGeometry g = geometry_or_throw(r, false);
+        Eigen::Matrix<double, 4, 4, Eigen::RowMajor> tbuf;
+        const double* pt = pose_or_null(tool, tbuf);
+        PathIkOptions opt;
+        opt.max_step = std::move(max_step);
+        opt.spin_min = spin_min;
+        opt.spin_max = spin_max;
+        opt.spin_step = spin_step;
+        opt.wrist_singularity = wrist_sing;
+        opt.shoulder_singularity = shoulder_sing;
+        opt.elbow_singularity = elbow_sing;
+        opt.q_start = std::move(q_start);
+        opt.start_branch = start_branch;
+        if (start_branch > 7) throw py::value_error("start_branch: expected -1 or 0..7");
+        const double* pT = T.data();
+        PathIkResult res;
+        {
+          py::gil_scoped_release release;
+          check_transforms(pT, n, "T");
+          res = path_ik(r, g, pT, n, pt, opt);
+        }
+        const auto N = static_cast<py::ssize_t>(n);
+        CArray q = empty({N, 6}), spin = empty({N}), step = empty({N});
+        U8Array status({N});
+        py::array_t<int> branch({N});
+        std::copy(res.q.begin(), res.q.end(), q.mutable_data());
+        std::copy(res.spin.begin(), res.spin.end(), spin.mutable_data());
+        std::copy(res.step.begin(), res.step.end(), step.mutable_data());
+        std::copy(res.status.begin(), res.status.end(), status.mutable_data());
+        std::copy(res.branch.begin(), res.branch.end(), branch.mutable_data());
+        py::dict d;
+        d["q"] = q;
+        d["spin"] = spin;
+        d["step"] = step;
+        d["status"] = status;
+        d["branch"] = branch;
+        d["first_failure"] = res.first_failure;
+        d["reason"] = static_cast<int>(res.reason);
+        d["message"] = res.message;
+        return d;
+      },
+      py::arg("model"), py::arg("T"), py::arg("tool") = py::none(), py::arg("max_step") = std::vector<double>{},
+      py::arg("spin_min") = 0.0, py::arg("spin_max") = 0.0, py::arg("spin_step") = 0.0872664625997165,
+      py::arg("wrist_singularity") = 0.0872664625997165, py::arg("shoulder_singularity") = 0.05,
+      py::arg("elbow_singularity") = 0.0349065850398866, py::arg("q_start") = std::vector<double>{},
+      py::arg("start_branch") = -1);
+  m.def(
+      "kin_joints_to_pulses",
+      [](const CArray& q, std::vector<double> ratios, std::vector<double> zeros) {
+        const std::size_t dof = ratios.size();
+        const std::size_t n = batch_size(q, {static_cast<py::ssize_t>(dof)}, "q");
+        py::array_t<std::int64_t> out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(dof)});
+        joints_to_pulses({ratios, zeros}, q.data(), n, dof, out.mutable_data());
+        return out;
+      },
+      py::arg("q"), py::arg("pulses_per_deg"), py::arg("zero_pulse"));
+  m.def(
+      "kin_pulses_to_joints",
+      [](const py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>& p, std::vector<double> ratios,
+         std::vector<double> zeros) {
+        const std::size_t dof = ratios.size();
+        if (p.ndim() != 2 || static_cast<std::size_t>(p.shape(1)) != dof)
+          throw py::value_error("pulses: expected shape (N, " + std::to_string(dof) + ")");
+        const auto n = static_cast<std::size_t>(p.shape(0));
+        CArray out = empty({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(dof)});
+        pulses_to_joints({ratios, zeros}, p.data(), n, dof, out.mutable_data());
+        return out;
+      },
+      py::arg("pulses"), py::arg("pulses_per_deg"), py::arg("zero_pulse"));
+  m.def(
+      "kin_pulse_config_from_rc1g",
+      [](const std::string& text, std::size_t axes, const std::string& source) {
+        const PulseConfig c = pulse_config_from_rc1g(text, axes, source);
+        return py::make_tuple(c.pulses_per_deg, c.zero_pulse);
+      },
+      py::arg("text"), py::arg("axes") = 6, py::arg("source") = "RC1G");
 }

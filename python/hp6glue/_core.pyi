@@ -67,3 +67,48 @@ class RobotModel:
     def collision_geometry(self) -> list[dict]: ...
     def fk(self, q: ArrayLike, frame: str = "") -> _A: ...
     def link_poses(self, q: ArrayLike) -> _A: ...
+
+def kin_jacobian(model: RobotModel, q: ArrayLike, frame: str = "") -> _A: ...
+def kin_arm_geometry(model: RobotModel, max_deviation: float = 0.05) -> tuple[dict | None, str]: ...
+def kin_turn_joints(model: RobotModel) -> list[int]: ...
+def kin_ik_slots(model: RobotModel, turns: bool = True) -> NDArray[np.int32]: ...
+def kin_ik_closed_form(
+    model: RobotModel, T: ArrayLike, tool: ArrayLike | None = None, turns: bool = True, allow_approximate: bool = False
+) -> dict[str, NDArray]: ...
+def kin_ik_numeric(
+    model: RobotModel,
+    T: ArrayLike,
+    seeds: ArrayLike,
+    tool: ArrayLike | None = None,
+    solver: str = "lma",
+    eps: float = 1e-10,
+    max_iterations: int = 500,
+    tolerance: float = 1e-9,
+) -> dict[str, NDArray]: ...
+def kin_rconf(
+    model: RobotModel,
+    q: ArrayLike,
+    flip_rule: str = "b_sign",
+    invert_flip: bool = False,
+    invert_elbow: bool = False,
+    invert_front: bool = False,
+    turn_threshold: float = ...,
+    turn_signed: bool = False,
+) -> NDArray[np.int8]: ...
+def kin_path_ik(
+    model: RobotModel,
+    T: ArrayLike,
+    tool: ArrayLike | None = None,
+    max_step: list[float] = ...,
+    spin_min: float = 0.0,
+    spin_max: float = 0.0,
+    spin_step: float = ...,
+    wrist_singularity: float = ...,
+    shoulder_singularity: float = 0.05,
+    elbow_singularity: float = ...,
+    q_start: list[float] = ...,
+    start_branch: int = -1,
+) -> dict: ...
+def kin_joints_to_pulses(q: ArrayLike, pulses_per_deg: list[float], zero_pulse: list[float]) -> NDArray[np.int64]: ...
+def kin_pulses_to_joints(pulses: ArrayLike, pulses_per_deg: list[float], zero_pulse: list[float]) -> _A: ...
+def kin_pulse_config_from_rc1g(text: str, axes: int = 6, source: str = "RC1G") -> tuple[list[float], list[float]]: ...

@@ -9,7 +9,8 @@ flange face), so ``robot.fk(q)`` is ``T_R_E``. See docs/kinematics.md for every 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 
@@ -18,7 +19,25 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 
-__all__ = ["JointLimits", "Robot", "hp6_urdf_path"]
+__all__ = [
+    "PATH_STATUS",
+    "IkSolutions",
+    "JointLimits",
+    "NumericIk",
+    "PathIkResult",
+    "Pulses",
+    "RconfConvention",
+    "Robot",
+    "hp6_urdf_path",
+]
+
+#: Names of the per-pose path IK status codes.
+PATH_STATUS = ("ok", "unreachable", "joint_limit", "singularity", "configuration_change", "joint_step")
+#: Names of the per-pose IK status codes.
+IK_STATUS = ("ok", "unreachable", "out_of_limits")
+#: Names of the solver codes of IkSolutions.solver.
+IK_SOLVER = ("none", "closed_form", "kdl_lma", "kdl_nr_jl")
+_SOLVER_CODE = {"lma": 2, "nr_jl": 3}
 
 Array = NDArray[np.float64]
 
@@ -52,14 +71,239 @@ def _batch(a: ArrayLike, tail: tuple[int, ...], name: str) -> tuple[Array, bool]
     raise ValueError(f"{name}: expected shape ({want}) or (N, {want}), got {arr.shape}")
 
 
+@dataclass(frozen=True)
+class RconfConvention:
+    """How the NX100 ``RCONF l,m,n,o,p,q`` flags are computed (every choice is [U]; see docs/kinematics.md).
+
+    Attributes
+    ----------
+    flip_rule : {"b_sign", "r_range"}
+        ``l`` (0 Flip, 1 No-flip). "b_sign" (default): Flip when B >= 0, so the natural tool-down teach pose
+        (R = 0, B = -90 deg) is No-flip as in Yaskawa's "1,0,0" sample. "r_range": Flip when
+        -90 < R <= 90 deg (the NX100 manual's sentence read literally).
+    invert_flip, invert_elbow, invert_front : bool
+        Swap the meaning of ``l``, ``m`` (default Upper = elbow on the zero-pose side of the shoulder to
+        wrist-centre line) or ``n`` (default Front = wrist centre on the reach side of the S axis).
+    turn_threshold : float
+        rad; ``o, p, q`` (R, T, S) are 1 when ``|angle| >= turn_threshold`` (default 180 deg).
+    turn_signed : bool
+        If True the turn flags use ``angle >= turn_threshold`` instead of the absolute value.
+    """
+
+    flip_rule: str = "b_sign"
+    invert_flip: bool = False
+    invert_elbow: bool = False
+    invert_front: bool = False
+    turn_threshold: float = np.pi
+    turn_signed: bool = False
+
+    def kwargs(self) -> dict:
+        return {
+            "flip_rule": self.flip_rule,
+            "invert_flip": self.invert_flip,
+            "invert_elbow": self.invert_elbow,
+            "invert_front": self.invert_front,
+            "turn_threshold": self.turn_threshold,
+            "turn_signed": self.turn_signed,
+        }
+
+
+@dataclass
+class IkSolutions:
+    """Every IK solution of N poses in K slots (8 branches x turn alternatives).
+
+    Attributes
+    ----------
+    q : ndarray (N, K, 6), rad
+        NaN where the slot's branch does not reach the pose.
+    valid : ndarray (N, K) bool
+        The branch reaches the pose and the solution is inside the joint limits.
+    exists : ndarray (N, K) bool
+        The branch reaches the pose (limits not checked).
+    limit_margin : ndarray (N, K), rad
+        Distance of the nearest joint to its nearest limit (< 0 outside).
+    wrist_singularity, elbow_singularity : ndarray (N, K), rad
+        |B| from 0/180 deg; angle of the elbow from stretched/folded.
+    shoulder_singularity : ndarray (N, K), m
+        Distance of the wrist centre from the S axis.
+    solver : ndarray (N, K) uint8
+        Index into ``IK_SOLVER`` ("closed_form", "kdl_lma", ...): which solver produced each solution.
+    status : ndarray (N,) uint8
+        Index into ``IK_STATUS``: "ok", "unreachable" or "out_of_limits".
+    slots : ndarray (K, 4) int
+        Per slot: shoulder (0 front, 1 rear), elbow (0 upper, 1 lower), wrist (0: theta_B >= 0), turn mask
+        (bit j: the other turn of ``turn_joints[j]``).
+    turn_joints : list of int
+        Joints with more than 360 deg of range (HP6: U and T).
+    """
+
+    q: Array
+    valid: NDArray[np.bool_]
+    exists: NDArray[np.bool_]
+    limit_margin: Array
+    wrist_singularity: Array
+    shoulder_singularity: Array
+    elbow_singularity: Array
+    solver: NDArray[np.uint8]
+    status: NDArray[np.uint8]
+    slots: NDArray[np.int_]
+    turn_joints: list[int]
+    _robot: Robot = field(repr=False)
+
+    @property
+    def reachable(self) -> NDArray[np.bool_]:
+        """(N,) at least one branch reaches the pose."""
+        return self.status != 1
+
+    @property
+    def ok(self) -> NDArray[np.bool_]:
+        """(N,) at least one valid solution."""
+        return self.status == 0
+
+    @property
+    def branch(self) -> NDArray[np.int_]:
+        """(K,) branch index 4 * shoulder + 2 * elbow + wrist of each slot."""
+        return 4 * self.slots[:, 0] + 2 * self.slots[:, 1] + self.slots[:, 2]
+
+    @cached_property
+    def rconf(self) -> NDArray[np.int8]:
+        """(N, K, 6) RCONF l, m, n, o, p, q of each solution (-1 where the slot has no solution)."""
+        N, K = self.valid.shape
+        flags = self._robot.rconf(np.nan_to_num(self.q.reshape(-1, 6))).reshape(N, K, 6)
+        flags[~self.exists] = -1
+        return flags
+
+    def select_rconf(self, flags: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
+        """Pick, per pose, the valid solution whose RCONF equals ``flags`` (the reverse of :meth:`Robot.rconf`).
+
+        Parameters
+        ----------
+        flags : array_like (6,) or (N, 6)
+            l, m, n, o, p, q. Several solutions can match (RCONF has no flag for U's second turn):
+            the one with the largest limit margin wins.
+
+        Returns
+        -------
+        q : ndarray (N, 6), NaN where no valid solution has these flags
+        found : ndarray (N,) bool
+        """
+        f = np.broadcast_to(np.asarray(flags, dtype=np.int8), (len(self.q), 6))
+        match = self.valid & np.all(self.rconf == f[:, None, :], axis=2)
+        return self._pick(match, np.where(match, self.limit_margin, -np.inf))
+
+    def nearest(self, q_ref: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
+        """Per pose, the valid solution nearest (max-norm, rad) to ``q_ref`` (6,) or (N, 6)."""
+        ref = np.broadcast_to(np.asarray(q_ref, dtype=np.float64), (len(self.q), 6))
+        d = np.max(np.abs(self.q - ref[:, None, :]), axis=2)
+        return self._pick(self.valid, np.where(self.valid, -d, -np.inf))
+
+    def _pick(self, mask: NDArray[np.bool_], score: Array) -> tuple[Array, NDArray[np.bool_]]:
+        k = np.argmax(score, axis=1)
+        found = mask[np.arange(len(k)), k]
+        q = self.q[np.arange(len(k)), k].copy()
+        q[~found] = np.nan
+        return q, found
+
+
+@dataclass
+class NumericIk:
+    """Result of the KDL numeric solver: one solution per pose.
+
+    Attributes
+    ----------
+    q : ndarray (N, 6), rad (NaN where it did not converge)
+    converged : ndarray (N,) bool -- FK of ``q`` reproduces the pose within the tolerance
+    in_limits : ndarray (N,) bool -- converged and inside the joint limits
+    seed : ndarray (N, 6) -- where each solve started
+    solver : str -- "kdl_lma" or "kdl_nr_jl"
+    """
+
+    q: Array
+    converged: NDArray[np.bool_]
+    in_limits: NDArray[np.bool_]
+    seed: Array
+    solver: str
+
+
+@dataclass
+class PathIkResult:
+    """Joint solutions along a path of N poses.
+
+    Attributes
+    ----------
+    q : ndarray (N, 6), rad (NaN at poses with no solution at all)
+    spin : ndarray (N,), rad -- rotation about the tool z axis that was used
+    status : ndarray (N,) uint8 -- index into ``PATH_STATUS`` per pose
+    branch : ndarray (N,) int -- closed-form branch (4 * shoulder + 2 * elbow + wrist), -1 none
+    step : ndarray (N,), rad -- largest joint change from the previous pose
+    first_failure : int or None -- index of the first pose that is not "ok"
+    reason : str -- ``PATH_STATUS`` name of that failure ("ok" if none)
+    message : str -- names the index and the reason
+    """
+
+    q: Array
+    spin: Array
+    status: NDArray[np.uint8]
+    branch: NDArray[np.int_]
+    step: Array
+    first_failure: int | None
+    reason: str
+    message: str
+
+    @property
+    def ok(self) -> bool:
+        return self.first_failure is None
+
+
+@dataclass(frozen=True)
+class Pulses:
+    """Joint angles <-> encoder pulses: ``pulse = zero + round(pulses_per_deg * degrees(q))``.
+
+    No public HP6 values exist: take them from the cell configuration or from the controller's RC1G
+    parameters (:meth:`from_rc1g`) and verify against a pose displayed at the pendant.
+    """
+
+    pulses_per_deg: tuple[float, ...]
+    zero_pulse: tuple[float, ...]
+
+    @classmethod
+    def from_rc1g(cls, text_or_path: str | Path, axes: int = 6) -> Pulses:
+        """Read pulses/degree from controller parameter text (ALL.PRM / RC.PRM) or a file path.
+
+        pulses per revolution of axis i = 4096 * RC1G(980 + i) / RC1G(972 + i); zero offsets are 0.
+        """
+        source = "RC1G"
+        text = str(text_or_path)
+        if isinstance(text_or_path, Path) or ("\n" not in text and "=" not in text and Path(text).is_file()):
+            source = str(text_or_path)
+            text = Path(text_or_path).read_text(errors="replace")
+        ratios, zeros = _core.kin_pulse_config_from_rc1g(text, axes, source)
+        return cls(tuple(ratios), tuple(zeros))
+
+    def to_pulses(self, q: ArrayLike) -> NDArray[np.int64]:
+        """q (N, dof) or (dof,) rad -> pulses, same shape, int64."""
+        qb, single = _batch(q, (len(self.pulses_per_deg),), "q")
+        p = _core.kin_joints_to_pulses(qb, list(self.pulses_per_deg), list(self.zero_pulse))
+        return p[0] if single else p
+
+    def to_joints(self, pulses: ArrayLike) -> Array:
+        """pulses (N, dof) or (dof,) -> rad."""
+        p = np.ascontiguousarray(pulses, dtype=np.int64)
+        single = p.ndim == 1
+        q = _core.kin_pulses_to_joints(p.reshape(1, -1) if single else p, list(self.pulses_per_deg), list(self.zero_pulse))
+        return q[0] if single else q
+
+
 class Robot:
     """A serial arm loaded from URDF.
 
     Use :meth:`hp6` for the bundled Motoman HP6 or :meth:`from_urdf` for any serial-chain URDF.
     """
 
-    def __init__(self, model: _core.RobotModel) -> None:
+    def __init__(self, model: _core.RobotModel, rconf_convention: RconfConvention | None = None) -> None:
         self._model = model
+        #: The RCONF convention used by :meth:`rconf` and :attr:`IkSolutions.rconf`.
+        self.rconf_convention = rconf_convention or RconfConvention()
 
     # ---- construction ---------------------------------------------------------------------------
     @classmethod
@@ -169,3 +413,261 @@ class Robot:
         qb, single = _batch(q, (self.dof,), "q")
         T = self._model.link_poses(qb)
         return T[0] if single else T
+
+    def jacobian(self, q: ArrayLike, frame: str | None = None) -> Array:
+        """Geometric Jacobian (KDL) of ``frame`` (default tip), shape (N, 6, dof) (or (6, dof)).
+
+        Rows are vx, vy, vz, wx, wy, wz in the base frame, reference point at the frame's origin.
+        """
+        qb, single = _batch(q, (self.dof,), "q")
+        J = _core.kin_jacobian(self._model, qb, frame or "")
+        return J[0] if single else J
+
+    # ---- inverse kinematics ---------------------------------------------------------------------
+    @property
+    def closed_form(self) -> str:
+        """"exact" (closed-form IK reproduces the URDF), "approximate" (a calibrated URDF close to the
+        layout: closed form seeds the numeric solver) or "none"."""
+        g, _ = _core.kin_arm_geometry(self._model)
+        return "none" if g is None else ("exact" if g["exact"] else "approximate")
+
+    @property
+    def turn_joints(self) -> list[int]:
+        """Joints whose range exceeds 360 deg (they get +-360 deg alternatives)."""
+        return list(_core.kin_turn_joints(self._model))
+
+    def ik(
+        self,
+        T: ArrayLike,
+        tool: ArrayLike | None = None,
+        turns: bool = True,
+        solver: str = "auto",
+    ) -> IkSolutions:
+        """All IK solutions of N poses.
+
+        Parameters
+        ----------
+        T : array_like (N, 4, 4) or (4, 4)
+            Poses in the base: of the tip (``tool=None``) or of the tool frame (TCP).
+        tool : array_like (4, 4), optional
+            ``T_E_T``, the tool frame in the tip frame; the tip pose is ``T @ inv(tool)``.
+        turns : bool
+            Include the +-360 deg alternatives of :attr:`turn_joints` (K = 8 * 2**len(turn_joints)); else K = 8.
+        solver : {"auto", "closed_form", "lma", "nr_jl"}
+            "auto": closed form if exact, else closed form on the approximate layout refined by KDL LMA.
+            "lma"/"nr_jl": refine every closed-form branch with that KDL solver.
+
+        Returns
+        -------
+        IkSolutions
+            Unreachable poses get ``status == 1`` and NaN solutions; nothing is raised per pose.
+        """
+        Tb, _ = _batch(T, (4, 4), "T")
+        tool_a = None if tool is None else np.ascontiguousarray(tool, dtype=np.float64)
+        kind = self.closed_form
+        if kind == "none":
+            raise ValueError(
+                "ik: this robot has no closed-form layout; use ik_numeric() with seeds "
+                f"({_core.kin_arm_geometry(self._model)[1]})"
+            )
+        numeric = solver in ("lma", "nr_jl") or (solver == "auto" and kind == "approximate")
+        if solver not in ("auto", "closed_form", "lma", "nr_jl"):
+            raise ValueError(f"solver: expected auto, closed_form, lma or nr_jl, got {solver!r}")
+        if solver == "closed_form" and kind != "exact":
+            raise ValueError("ik: the closed form is only approximate for this URDF; use solver='auto'")
+        d = _core.kin_ik_closed_form(self._model, Tb, tool_a, turns, kind == "approximate")
+        sols = self._solutions(d, turns)
+        if numeric:
+            self._refine(sols, Tb, tool_a, "nr_jl" if solver == "nr_jl" else "lma")
+        return sols
+
+    def _solutions(self, d: dict, turns: bool) -> IkSolutions:
+        return IkSolutions(
+            q=d["q"],
+            valid=d["valid"].astype(bool),
+            exists=d["exists"].astype(bool),
+            limit_margin=d["limit_margin"],
+            wrist_singularity=d["wrist_singularity"],
+            shoulder_singularity=d["shoulder_singularity"],
+            elbow_singularity=d["elbow_singularity"],
+            solver=d["solver"],
+            status=d["status"],
+            slots=_core.kin_ik_slots(self._model, turns),
+            turn_joints=self.turn_joints if turns else [],
+            _robot=self,
+        )
+
+    def _refine(self, s: IkSolutions, T: Array, tool: Array | None, solver: str) -> None:
+        """Replace every existing closed-form solution by the KDL solution seeded from it (in place)."""
+        N, K = s.valid.shape
+        idx = np.flatnonzero(s.exists.reshape(-1))
+        seeds = s.q.reshape(-1, 6)[idx]
+        res = _core.kin_ik_numeric(self._model, np.ascontiguousarray(T[idx // K]), seeds, tool, solver)
+        q = s.q.reshape(-1, 6)
+        q[idx] = res["q"]
+        conv = res["converged"].astype(bool)
+        ex = s.exists.reshape(-1)
+        ex[idx] = conv
+        lim = self.limits
+        margin = np.minimum(q - lim.lower, lim.upper - q).min(axis=1)
+        s.limit_margin.reshape(-1)[idx] = np.where(conv, margin[idx], np.nan)
+        s.valid.reshape(-1)[:] = ex & (np.nan_to_num(s.limit_margin.reshape(-1), nan=-1) >= -1e-9)
+        s.solver.reshape(-1)[idx] = np.where(conv, _SOLVER_CODE[solver], 0)
+        s.status[:] = np.where(s.valid.any(axis=1), 0, np.where(s.exists.any(axis=1), 2, 1))
+
+    def ik_numeric(
+        self,
+        T: ArrayLike,
+        q_ref: ArrayLike | None = None,
+        tool: ArrayLike | None = None,
+        solver: str = "lma",
+        seed: ArrayLike | None = None,
+        max_iterations: int = 500,
+        tolerance: float = 1e-9,
+    ) -> NumericIk:
+        """KDL numeric IK, one solution per pose.
+
+        Seeds: ``seed`` if given; else the closed-form solution (exact or approximate layout) nearest to
+        ``q_ref`` (default: mid-limits), falling back to ``q_ref`` itself where no branch is valid.
+
+        Parameters
+        ----------
+        T : array_like (N, 4, 4) or (4, 4) -- tip poses, or tool poses with ``tool``
+        q_ref : array_like (6,) or (N, 6), optional
+        tool : array_like (4, 4), optional -- ``T_E_T``
+        solver : {"lma", "nr_jl"}
+        """
+        Tb, _ = _batch(T, (4, 4), "T")
+        n = len(Tb)
+        tool_a = None if tool is None else np.ascontiguousarray(tool, dtype=np.float64)
+        lim = self.limits
+        mid = 0.5 * (np.clip(lim.lower, -np.pi, None) + np.clip(lim.upper, None, np.pi))
+        ref = np.broadcast_to(np.asarray(mid if q_ref is None else q_ref, dtype=np.float64), (n, self.dof))
+        if seed is not None:
+            seeds = np.ascontiguousarray(np.broadcast_to(np.asarray(seed, dtype=np.float64), (n, self.dof)))
+        elif self.closed_form != "none":
+            d = _core.kin_ik_closed_form(self._model, Tb, tool_a, True, True)
+            cf = self._solutions(d, True)
+            seeds, found = cf.nearest(ref)
+            seeds[~found] = ref[~found]
+            seeds = np.ascontiguousarray(seeds)
+        else:
+            seeds = np.ascontiguousarray(ref)
+        res = _core.kin_ik_numeric(self._model, Tb, seeds, tool_a, solver, 1e-10, max_iterations, tolerance)
+        return NumericIk(
+            q=res["q"],
+            converged=res["converged"].astype(bool),
+            in_limits=res["in_limits"].astype(bool),
+            seed=seeds,
+            solver="kdl_" + solver,
+        )
+
+    # ---- configuration flags --------------------------------------------------------------------
+    def rconf(self, q: ArrayLike) -> NDArray[np.int8]:
+        """NX100 ``RCONF l, m, n, o, p, q`` of joint solutions (see :class:`RconfConvention`).
+
+        Parameters
+        ----------
+        q : array_like (N, 6) or (6,), rad
+
+        Returns
+        -------
+        ndarray (N, 6) or (6,) int8 of 0/1
+        """
+        qb, single = _batch(q, (6,), "q")
+        f = _core.kin_rconf(self._model, qb, **self.rconf_convention.kwargs())
+        return f[0] if single else f
+
+    def ik_rconf(self, T: ArrayLike, flags: ArrayLike, tool: ArrayLike | None = None) -> tuple[Array, NDArray[np.bool_]]:
+        """The solution with the given RCONF flags per pose (the reverse of :meth:`rconf`).
+
+        Returns ``(q (N, 6), found (N,))``; see :meth:`IkSolutions.select_rconf`.
+        """
+        return self.ik(T, tool=tool).select_rconf(flags)
+
+    # ---- path IK --------------------------------------------------------------------------------
+    def path_ik(
+        self,
+        T: ArrayLike,
+        tool: ArrayLike | None = None,
+        max_step: float | ArrayLike = 0.5,
+        spin_range: tuple[float, float] = (0.0, 0.0),
+        spin_step: float = np.deg2rad(5.0),
+        wrist_singularity: float = np.deg2rad(5.0),
+        shoulder_singularity: float = 0.05,
+        elbow_singularity: float = np.deg2rad(2.0),
+        q_start: ArrayLike | None = None,
+        start_branch: int | None = None,
+    ) -> PathIkResult:
+        """One joint solution per pose along a path, on one branch where possible.
+
+        Parameters
+        ----------
+        T : array_like (N, 4, 4)
+            Poses in order: tip poses, or tool poses with ``tool``.
+        tool : array_like (4, 4), optional -- ``T_E_T``
+        max_step : float or array_like (6,), rad
+            Largest joint change allowed between neighbouring poses.
+        spin_range : (float, float), rad
+            Free rotation about the tool z axis allowed at each pose (round nozzle); (0, 0) = none.
+            The spin stays where it is unless a pose needs another one; ``result.spin`` reports it.
+        spin_step : float, rad -- sampling of the spin range
+        wrist_singularity, elbow_singularity : float, rad; shoulder_singularity : float, m
+            A solution nearer a singularity than this is reported as "singularity".
+        q_start : array_like (6,), optional -- start on the solution nearest to this configuration
+        start_branch : int, optional -- force the start branch (0..7, ``IkSolutions.branch``)
+
+        Returns
+        -------
+        PathIkResult
+            Per-pose status; ``first_failure``/``reason``/``message`` name where and why the path cannot be
+            followed (unreachable, joint_limit, singularity, configuration_change, joint_step).
+        """
+        Tb, _ = _batch(T, (4, 4), "T")
+        step = np.broadcast_to(np.asarray(max_step, dtype=np.float64), (self.dof,))
+        d = _core.kin_path_ik(
+            self._model,
+            Tb,
+            None if tool is None else np.ascontiguousarray(tool, dtype=np.float64),
+            list(step),
+            float(spin_range[0]),
+            float(spin_range[1]),
+            float(spin_step),
+            float(wrist_singularity),
+            float(shoulder_singularity),
+            float(elbow_singularity),
+            [] if q_start is None else list(np.asarray(q_start, dtype=np.float64)),
+            -1 if start_branch is None else int(start_branch),
+        )
+        ff = d["first_failure"]
+        return PathIkResult(
+            q=d["q"],
+            spin=d["spin"],
+            status=d["status"],
+            branch=d["branch"],
+            step=d["step"],
+            first_failure=None if ff < 0 else int(ff),
+            reason=PATH_STATUS[d["reason"]],
+            message=d["message"],
+        )
+
+    # ---- joint speeds ---------------------------------------------------------------------------
+    def joint_speed_ratio(self, q: ArrayLike, t: ArrayLike) -> Array:
+        """Required joint speed over the velocity limit for each segment of a timed joint path.
+
+        Parameters
+        ----------
+        q : array_like (N, dof), rad; t : array_like (N,), s, strictly increasing
+
+        Returns
+        -------
+        ndarray (N - 1, dof): ``|dq / dt| / velocity_limit``; > 1 means too fast.
+        """
+        qa = np.asarray(q, dtype=np.float64)
+        ta = np.asarray(t, dtype=np.float64)
+        if qa.ndim != 2 or qa.shape[1] != self.dof or ta.shape != (len(qa),):
+            raise ValueError(f"q (N, {self.dof}) and t (N,) expected, got {qa.shape} and {ta.shape}")
+        dt = np.diff(ta)
+        if np.any(dt <= 0):
+            raise ValueError("t: must be strictly increasing")
+        return np.abs(np.diff(qa, axis=0)) / dt[:, None] / self.limits.velocity

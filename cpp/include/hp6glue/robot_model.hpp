@@ -11,6 +11,7 @@
 #include <cstddef>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace hp6glue {
@@ -80,6 +81,12 @@ class RobotModel {
   void link_poses_batch(const double* q, std::size_t n, double* out) const;
   /// Batched: q (n x dof) -> out (n x 16), pose of `frame` in the base.
   void fk_batch(const double* q, std::size_t n, const std::string& frame, double* out) const;
+
+  /// The chain link a frame is fixed to (index into link_names()) and T_link_frame.
+  std::pair<std::size_t, Eigen::Isometry3d> frame_anchor(const std::string& frame) const {
+    const FrameRef& f = frame_ref(frame);
+    return {f.link_index, f.offset};
+  }
 
   /// Opaque KDL data (kinematics.cpp); users never need it.
   struct Kdl;

@@ -1,0 +1,173 @@
+// Closed-form IK of a ROS-I Yaskawa-layout 6R arm with a spherical wrist (the HP6), all 8 branches plus
+// the +-360 deg turn alternatives. Derivation (docs/kinematics.md), with theta_i = sign_i * q_i:
+//   T(q) = Trans(c) * R * Trans(-w0) * T_tip(0),  R = Rz(t1) Ry(t2 + t3) Rx(t4) Ry(t5) Rx(t6),
+//   c = Rz(t1) (S + Ry(t2) (U + Ry(t3) V))   (S shoulder, U upper arm, V forearm in the x-z plane).
+// Position: t1 from the wrist centre's azimuth (front, or rear = +pi); in the arm plane the elbow
+// angle gamma = t2' - beta satisfies sin(gamma) = (D^2 - |U|^2 - |V|^2) / (2 |U| |V|), so
+// t3 = psi + alpha_u - gamma and t2' = atan2(A x - B z, B x + A z) with A = |U| + |V| sin(gamma),
+// B = |V| cos(gamma). Orientation: Rx(t4) Ry(t5) Rx(t6) = (Rz(t1) Ry(t2 + t3))^T R_target R_tip(0)^T,
+// an X-Y-X Euler decomposition with two solutions (t4, t5, t6) and (t4 + pi, -t5, t6 + pi).
+#include <cmath>
+#include <limits>
+
+#include "hp6glue/kinematics.hpp"
+#include "kinematics_detail.hpp"
+
+namespace hp6glue {
+
+using detail::wrap_pi;
+
+namespace {
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kSingularEps = 1e-12;
+}  // namespace
+
+std::vector<int> turn_joints(const RobotModel& model) {
+  std::vector<int> out;
+  for (std::size_t i = 0; i < model.dof(); ++i) {
+    const auto& l = model.limits()[i];
+    if (l.upper - l.lower > 2 * M_PI + 1e-9) out.push_back(static_cast<int>(i));
+  }
+  return out;
+}
+
+std::vector<IkSlot> ik_slots(const RobotModel& model, bool turns) {
+  const std::uint32_t A = turns ? (1u << turn_joints(model).size()) : 1u;
+  std::vector<IkSlot> out;
+  for (int b = 0; b < 8; ++b)
+    for (std::uint32_t a = 0; a < A; ++a) out.push_back({b >> 2, (b >> 1) & 1, b & 1, a});
+  return out;
+}
+
+int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6], bool exists[8], double sing[8][3]) {
+  const Eigen::Matrix3d R06 = T.linear() * g.tip_zero.linear().transpose();
+  const Eigen::Vector3d c = T.translation() - R06 * (g.tip_zero.translation() - g.wrist_zero);
+  const double A2 = g.upper_arm.norm(), L = g.forearm.norm();
+  const double alpha_u = std::atan2(g.upper_arm.x(), g.upper_arm.y());
+  const double psi = std::atan2(g.forearm.y(), g.forearm.x());
+  const double rho = std::hypot(c.x(), c.y());
+  double c1 = 1, s1 = 0;
+  if (rho > kSingularEps) {
+    c1 = c.x() / rho;
+    s1 = c.y() / rho;
+  }
+  const double t1f = std::atan2(s1, c1);
+  int count = 0;
+  for (int sh = 0; sh < 2; ++sh) {
+    const double ct1 = sh ? -c1 : c1, st1 = sh ? -s1 : s1;
+    const double t1 = sh ? t1f + M_PI : t1f;
+    const double x = (sh ? -rho : rho) - g.shoulder.x(), z = c.z() - g.shoulder.y();
+    const double D2 = x * x + z * z;
+    double s = (D2 - A2 * A2 - L * L) / (2 * A2 * L);
+    const bool reach = D2 > 0 && std::abs(s) <= 1 + 1e-12;
+    s = std::clamp(s, -1.0, 1.0);
+    const double cg_abs = std::sqrt(std::max(0.0, 1 - s * s));
+    const double g1 = std::asin(s);
+    const double elbow_dist = M_PI / 2 - std::abs(g1);
+    // Rz(t1)^T R06: rows of the arm rotation applied once per shoulder.
+    Eigen::Matrix3d Rz1T;
+    Rz1T << ct1, st1, 0, -st1, ct1, 0, 0, 0, 1;
+    const Eigen::Matrix3d P = Rz1T * R06;
+    for (int el = 0; el < 2; ++el) {
+      const int b0 = 4 * sh + 2 * el;
+      if (!reach) {
+        for (int w = 0; w < 2; ++w) {
+          exists[b0 + w] = false;
+          for (int i = 0; i < 6; ++i) q[b0 + w][i] = kNaN;
+          sing[b0 + w][0] = sing[b0 + w][1] = sing[b0 + w][2] = kNaN;
+        }
+        continue;
+      }
+      const double sg = s, cg = el ? -cg_abs : cg_abs;
+      const double gamma = el ? M_PI - g1 : g1;
+      const double A = A2 + L * sg, B = L * cg;
+      const double t2p = std::atan2(A * x - B * z, B * x + A * z);
+      const double t2 = t2p - alpha_u;
+      const double t3 = psi + alpha_u - gamma;
+      const double phi = t2 + t3;
+      const double cp = std::cos(phi), sp = std::sin(phi);
+      // M = Ry(phi)^T P
+      Eigen::Matrix3d M;
+      M.row(0) = cp * P.row(0) - sp * P.row(2);
+      M.row(1) = P.row(1);
+      M.row(2) = sp * P.row(0) + cp * P.row(2);
+      const double sb = std::hypot(M(1, 0), M(2, 0));
+      double a, bb, cc;
+      if (sb > kSingularEps) {
+        bb = std::atan2(sb, M(0, 0));
+        a = std::atan2(M(1, 0), -M(2, 0));
+        cc = std::atan2(M(0, 1), M(0, 2));
+      } else if (M(0, 0) > 0) {  // B = 0: only t4 + t6 is defined; put it all in t6
+        bb = 0;
+        a = 0;
+        cc = std::atan2(M(2, 1), M(1, 1));
+      } else {  // B = pi
+        bb = M_PI;
+        a = 0;
+        cc = -std::atan2(M(2, 1), M(1, 1));
+      }
+      const double wrist_dist = std::min(std::abs(bb), M_PI - std::abs(bb));
+      const double th[2][6] = {{t1, t2, t3, a, bb, cc}, {t1, t2, t3, a + M_PI, -bb, cc + M_PI}};
+      for (int w = 0; w < 2; ++w) {
+        const int b = b0 + w;
+        exists[b] = true;
+        for (int i = 0; i < 6; ++i) q[b][i] = g.sign[i] * wrap_pi(th[w][i]);
+        sing[b][0] = wrist_dist;
+        sing[b][1] = rho;
+        sing[b][2] = elbow_dist;
+        ++count;
+      }
+    }
+  }
+  return count;
+}
+
+void ik_closed_form(const RobotModel& model, const ArmGeometry& g, const double* T, std::size_t n,
+                    const double* T_tip_tool, bool turns, const IkOutput& out) {
+  const auto& lim = model.limits();
+  const std::vector<int> tj = turns ? turn_joints(model) : std::vector<int>{};
+  const std::size_t A = std::size_t{1} << tj.size();
+  const std::size_t K = 8 * A;
+  const bool has_tool = T_tip_tool != nullptr;
+  const Eigen::Isometry3d Ti = has_tool ? detail::load_pose(T_tip_tool).inverse() : Eigen::Isometry3d::Identity();
+  double qb[8][6], sing[8][3];
+  bool ex[8];
+  for (std::size_t k = 0; k < n; ++k) {
+    Eigen::Isometry3d target = detail::load_pose(T + 16 * k);
+    if (has_tool) target = target * Ti;
+    ik_branches(g, target, qb, ex, sing);
+    bool any_exists = false, any_valid = false;
+    for (int b = 0; b < 8; ++b) {
+      for (std::size_t a = 0; a < A; ++a) {
+        const std::size_t slot = k * K + b * A + a;
+        double qs[6];
+        for (int i = 0; i < 6; ++i) qs[i] = qb[b][i];
+        if (ex[b])
+          for (std::size_t j = 0; j < tj.size(); ++j)
+            if (a >> j & 1) qs[tj[j]] -= qs[tj[j]] > 0 ? 2 * M_PI : -2 * M_PI;
+        double margin = std::numeric_limits<double>::infinity();
+        if (ex[b])
+          for (int i = 0; i < 6; ++i) margin = std::min({margin, qs[i] - lim[i].lower, lim[i].upper - qs[i]});
+        const bool valid = ex[b] && margin >= -kLimitTolerance;
+        any_exists = any_exists || ex[b];
+        any_valid = any_valid || valid;
+        if (out.q)
+          for (int i = 0; i < 6; ++i) out.q[slot * 6 + i] = qs[i];
+        if (out.exists) out.exists[slot] = ex[b];
+        if (out.valid) out.valid[slot] = valid;
+        if (out.limit_margin) out.limit_margin[slot] = ex[b] ? margin : kNaN;
+        if (out.wrist_sing) out.wrist_sing[slot] = sing[b][0];
+        if (out.shoulder_sing) out.shoulder_sing[slot] = sing[b][1];
+        if (out.elbow_sing) out.elbow_sing[slot] = sing[b][2];
+        if (out.solver)
+          out.solver[slot] = static_cast<std::uint8_t>(ex[b] ? IkSolver::ClosedForm : IkSolver::None);
+      }
+    }
+    if (out.status)
+      out.status[k] = static_cast<std::uint8_t>(any_valid    ? IkStatus::Ok
+                                                : any_exists ? IkStatus::OutOfLimits
+                                                             : IkStatus::Unreachable);
+  }
+}
+
+}  // namespace hp6glue
