@@ -231,6 +231,24 @@ def test_header_lines_only_where_the_state_changes():
     assert parse_job(text) == job
 
 
+def test_rconf_is_sent_again_after_pulse_positions():
+    # Whether RCONF persists across PULSE positions is not documented: the writer repeats it.
+    rc = (1, 0, 0, 0, 0, 0)
+    job = Job(
+        name="AGAIN",
+        positions=[
+            Position("C", 0, (1.0, 2.0, 3.0, 0.0, 0.0, 0.0), "ROBOT", 0, None, rc),
+            Position("C", 1, (1, 2, 3, 4, 5, 6), "PULSE", 0),
+            Position("C", 2, (1.0, 2.0, 3.0, 0.0, 0.0, 0.0), "ROBOT", 0, None, rc),
+        ],
+        date=datetime(2024, 1, 1),
+    )
+    text = write_job(job)
+    assert text.count("///RCONF 1,0,0,0,0,0\r\n") == 2
+    assert "///POSTYPE ROBOT\r\n///RECTAN\r\n///RCONF 1,0,0,0,0,0\r\nC00002=" in text
+    assert parse_job(text) == job
+
+
 def test_date_is_injectable_and_otherwise_now():
     job = Job(name="D")
     a = write_job(job, date=datetime(2001, 2, 3, 4, 5))
