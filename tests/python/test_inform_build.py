@@ -253,6 +253,10 @@ def test_job_show_cli(tmp_path: Path):
     assert data["calls"] == ["CLEAN"] and data["rconf"] == [[1, 0, 0, 0, 0, 0]] and data["tools"] == [0]
     text = _cli("job", "show", str(path))
     assert text.returncode == 0 and "positions   4 (C 4)" in text.stdout and "DOUT 3" in text.stdout
+    checked = _cli("job", "show", str(path), "--check", "NX100", "--v-unit", "mm/s", "--json")
+    assert checked.returncode == 0 and json.loads(checked.stdout)["rules"]["passed"] is True
+    unit = _cli("job", "show", str(path), "--check", "NX100")
+    assert unit.returncode == 1 and "v-unit: " in unit.stdout and "NX100: 1 broken" in unit.stdout
     bad = tmp_path / "BAD.JBI"
     bad.write_text("/JOB\n//NAME X\n//POS\n///NPOS 1,0,0,0,0,0\n//INST\nNOP\nEND\n")
     run = _cli("job", "show", str(bad))

@@ -22,6 +22,16 @@ def register(subparsers) -> None:
     )
     show.add_argument("path", metavar="JOB.JBI", help="the job file")
     show.add_argument("--json", action="store_true", help="print JSON instead of text")
+    show.add_argument(
+        "--check",
+        metavar="CONTROLLER",
+        help="also check the job against a controller's rules (NX100, DX200); exit code 1 if one fails",
+    )
+    show.add_argument(
+        "--v-unit",
+        choices=("mm/s", "cm/min"),
+        help="the controller's unit of V= (a file does not say; needed by --check for jobs with V=)",
+    )
     show.set_defaults(func=_show)
 
 
@@ -31,13 +41,33 @@ def _fmt_list(values) -> str:
 
 def _show(args: argparse.Namespace) -> int:
     from ..inform import parse_job
+    from ..inform.rules import check_job, summarize_violations
     from ..inform.summary import summarize_job
 
-    summary = summarize_job(parse_job(args.path))
+    job = parse_job(args.path)
+    summary = summarize_job(job)
+    failed = False
+    violations = []
+    if args.check:
+        from ..inform.profiles import resolve_options
+
+        try:
+            profile, opts = resolve_options(args.check, {"v_unit": args.v_unit})
+        except ValueError as exc:
+            from ..errors import InputError
+
+            raise InputError(str(exc), field="--check") from None
+        violations = check_job(job, profile, opts)
+        failed = bool(violations)
+        summary["rules"] = {
+            "controller": profile.name,
+            "passed": not violations,
+            "violations": [{"rule": v.name, "message": v.message} for v in violations],
+        }
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
         sys.stdout.write("\n")
-        return 0
+        return 1 if failed else 0
     s = summary
     npos = ", ".join(f"{k} {n}" for k, n in s["npos"].items() if n) or "none"
     lines = [
@@ -65,5 +95,12 @@ def _show(args: argparse.Namespace) -> int:
     )
     if s["calls"]:
         lines.append(f"  calls       {_fmt_list(s['calls'])}")
+    if "rules" in s:
+        r = s["rules"]
+        lines.append(
+            f"  rules       {r['controller']}: "
+            + ("all passed" if r["passed"] else f"{len(r['violations'])} broken")
+        )
+        lines += [f"    - {line}" for line in summarize_violations(violations)]
     print("\n".join(lines))
-    return 0
+    return 1 if failed else 0

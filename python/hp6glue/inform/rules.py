@@ -289,5 +289,20 @@ def raise_for_violations(job: Job, profile: ControllerProfile, violations: list[
     first = violations[0]
     more = f" (and {len(violations) - 1} more)" if len(violations) > 1 else ""
     lines = [f"job {job.name!r} breaks {profile.name} rule {first.name}: {first.message}{more}"]
-    lines += [f"  - {v}" for v in violations]
+    lines += [f"  - {line}" for line in summarize_violations(violations)]
     raise ValidationError("\n".join(lines), checks=violations)
+
+
+def summarize_violations(violations: list[RuleViolation], per_rule: int = 3) -> list[str]:
+    """One line per violation, at most ``per_rule`` per rule followed by ``... and N more <rule>``."""
+    shown: dict[str, int] = {}
+    hidden: dict[str, int] = {}
+    lines = []
+    for v in violations:
+        if shown.get(v.name, 0) < per_rule:
+            shown[v.name] = shown.get(v.name, 0) + 1
+            lines.append(str(v))
+        else:
+            hidden[v.name] = hidden.get(v.name, 0) + 1
+    lines += [f"... and {n} more {name}" for name, n in hidden.items()]
+    return lines
