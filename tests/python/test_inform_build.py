@@ -86,6 +86,16 @@ def test_job_from_program_converts_units_and_places_events():
     assert parse_job(text) == job
 
 
+def test_name_is_settable_and_checked_when_written(tmp_path: Path):
+    job = parse_job(write_job(line_job(3)), v_unit="mm/s")
+    job.name = "BEAD-2"
+    assert "//NAME BEAD-2\r\n" in write_job(job)
+    assert save_job(job, tmp_path)[0].name == "BEAD-2.JBI"
+    job.name = "bead 2"
+    with pytest.raises(ValidationError, match="name-chars"):
+        write_job(job)
+
+
 def test_job_from_program_pulse_and_bad_input():
     job = job_from_program("P1", [[0, 1, 2, 3, 4, 5]], postype="PULSE", moves="MOVJ", joint_speed_pct=5)
     assert "C00000=0,1,2,3,4,5" in write_job(job, date=DATE) and job.positions[0].rconf is None

@@ -168,13 +168,15 @@ def _header_value(line: str, key: str) -> str | None:
     return None
 
 
-def parse_job(path_or_text: str | bytes | os.PathLike[str]) -> Job:
+def parse_job(path_or_text: str | bytes | os.PathLike[str], v_unit: str | None = None) -> Job:
     """Read an INFORM job from a file path, its bytes or its text.
 
     Parameters
     ----------
     path_or_text : str, bytes or path-like
         A path, or the job itself (a string containing a line break or starting with ``/JOB``).
+    v_unit : {"mm/s", "cm/min"}, optional
+        The controller's unit of ``V=`` if known (a file does not say); stored as ``Job.v_unit``.
 
     Returns
     -------
@@ -216,7 +218,9 @@ def parse_job(path_or_text: str | bytes | os.PathLike[str]) -> Job:
         )
         raise lines.error(f"///NPOS does not match the position tables ({diff})", npos_line, "NPOS")
 
-    job = Job(name=name, positions=positions, attributes=(), groups=())
+    if v_unit is not None and v_unit not in ("mm/s", "cm/min"):
+        raise ValueError(f"v_unit must be 'mm/s' or 'cm/min', got {v_unit!r}")
+    job = Job(name=name, positions=positions, attributes=(), groups=(), v_unit=v_unit)  # type: ignore[arg-type]
     _parse_inst_header(lines, job)
     job.instructions = _parse_instructions(lines)
     return job
