@@ -132,6 +132,16 @@ def test_parse_of_write_is_the_job(job):
     assert write_job(parse_job(text), v_unit="mm/s") == text
 
 
+@settings(max_examples=50, deadline=None)
+@given(jobs())
+def test_parse_of_write_is_the_job_for_dx200_layout(job):
+    # DX200: 5-digit P labels (P00000) and any RCONF length the option asks for.
+    text = write_job(job, "DX200", v_unit="mm/s", rconf_length=6)
+    assert parse_job(text) == job
+    labels = [line.split("=")[0] for line in text.split("\r\n") if re.match(r"^P\d+=", line)]
+    assert all(len(label) == 6 for label in labels) and len(labels) == job.npos[3]
+
+
 @settings(max_examples=100, deadline=None)
 @given(jobs())
 def test_text_is_ascii_crlf_with_npos_matching_the_tables(job):
