@@ -1,0 +1,436 @@
+// The FCL scene behind collision.hpp: body bookkeeping, the bounding-box broad phase and the FCL
+// narrow phase (collide for plain pairs, distance for clearance pairs and distance queries).
+#include "hp6glue/collision.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fcl/fcl.h>
+#include <map>
+#include <sstream>
+
+#include "hp6glue/error.hpp"
+
+namespace hp6glue {
+
+namespace {
+
+using Geometry = std::shared_ptr<fcl::CollisionGeometryd>;
+
+std::pair<int, int> key(int a, int b) { return a < b ? std::make_pair(a, b) : std::make_pair(b, a); }
+
+Geometry make_geometry(const Shape& s) {
+  switch (s.type) {
+    case Shape::Type::Box:
+      return std::make_shared<fcl::Boxd>(s.size.x(), s.size.y(), s.size.z());
+    case Shape::Type::Cylinder:
+      return std::make_shared<fcl::Cylinderd>(s.radius, s.length);
+    case Shape::Type::Sphere:
+      return std::make_shared<fcl::Sphered>(s.radius);
+    case Shape::Type::Mesh: {
+      auto bvh = std::make_shared<fcl::BVHModel<fcl::OBBRSSd>>();
+      std::vector<fcl::Vector3d> v(s.mesh->vertices.begin(), s.mesh->vertices.end());
+      std::vector<fcl::Triangle> t;
+      t.reserve(s.mesh->triangles.size());
+      for (const auto& f : s.mesh->triangles) t.emplace_back(f[0], f[1], f[2]);
+      bvh->beginModel(static_cast<int>(t.size()), static_cast<int>(v.size()));
+      bvh->addSubModel(v, t);
+      bvh->endModel();
+      bvh->computeLocalAABB();
+      return bvh;
+    }
+  }
+  throw InvalidArgument("unknown shape type");
+}
+
+// Points whose convex hull contains the shape, in the body frame (for AABBs and radius bounds).
+std::vector<Eigen::Vector3d> hull_points(const Shape& s) {
+  std::vector<Eigen::Vector3d> p;
+  Eigen::Vector3d h = Eigen::Vector3d::Zero();
+  switch (s.type) {
+    case Shape::Type::Mesh:
+      return s.mesh->vertices;
+    case Shape::Type::Box:
+      h = 0.5 * s.size;
+      break;
+    case Shape::Type::Cylinder:
+      h = Eigen::Vector3d(s.radius, s.radius, 0.5 * s.length);
+      break;
+    case Shape::Type::Sphere:
+      h = Eigen::Vector3d::Constant(s.radius);
+      break;
+  }
+  for (int i = 0; i < 8; ++i)
+    p.emplace_back((i & 1 ? 1 : -1) * h.x(), (i & 2 ? 1 : -1) * h.y(), (i & 4 ? 1 : -1) * h.z());
+  return p;
+}
+
+struct Box3 {
+  Eigen::Vector3d c, h;  // centre and half extents
+};
+
+Box3 world_box(const Box3& local, const Eigen::Isometry3d& T) {
+  return {T * local.c, T.linear().cwiseAbs() * local.h};
+}
+
+// Lower bound of the distance between the shapes inside two boxes (0 when they overlap).
+double box_gap(const Box3& a, const Box3& b) {
+  return ((a.c - b.c).cwiseAbs() - a.h - b.h).cwiseMax(0.0).norm();
+}
+
+bool boxes_within(const Box3& a, const Box3& b, double margin) {
+  return (((a.c - b.c).cwiseAbs() - a.h - b.h).array() <= margin).all();
+}
+
+}  // namespace
+
+Shape Shape::box(const Eigen::Vector3d& size) {
+  if (!size.allFinite() || (size.array() <= 0.0).any()) throw InvalidArgument("box: sizes must be finite and > 0");
+  Shape s;
+  s.type = Type::Box;
+  s.size = size;
+  return s;
+}
+
+Shape Shape::cylinder(double radius, double length) {
+  if (!(std::isfinite(radius) && radius > 0.0 && std::isfinite(length) && length > 0.0))
+    throw InvalidArgument("cylinder: radius and length must be finite and > 0");
+  Shape s;
+  s.type = Type::Cylinder;
+  s.radius = radius;
+  s.length = length;
+  return s;
+}
+
+Shape Shape::sphere(double radius) {
+  if (!(std::isfinite(radius) && radius > 0.0)) throw InvalidArgument("sphere: radius must be finite and > 0");
+  Shape s;
+  s.type = Type::Sphere;
+  s.radius = radius;
+  return s;
+}
+
+Shape Shape::from_mesh(TriangleMesh mesh) {
+  Shape s;
+  s.type = Type::Mesh;
+  s.mesh = std::make_shared<const TriangleMesh>(std::move(mesh));
+  return s;
+}
+
+struct CollisionScene::Impl {
+  struct Body {
+    std::string name;
+    int frame;
+    Shape shape;
+    Eigen::Isometry3d T_frame_body;
+    bool enabled = true;
+    Geometry geometry;
+    Box3 local_box;
+    std::vector<Eigen::Vector3d> hull;
+  };
+  struct Pair {
+    int a, b;
+    double margin;  // > 0: clearance pair
+  };
+  std::vector<std::string> frames{"scene"};
+  std::vector<Body> bodies;
+  std::map<std::pair<int, int>, bool> allowed;
+  std::map<std::pair<int, int>, double> clearance;
+  std::vector<Pair> pairs;  // active pairs, rebuilt on every change
+
+  void rebuild() {
+    pairs.clear();
+    std::vector<Pair> plain;
+    for (int a = 0; a < static_cast<int>(bodies.size()); ++a) {
+      for (int b = a + 1; b < static_cast<int>(bodies.size()); ++b) {
+        const Body& A = bodies[a];
+        const Body& B = bodies[b];
+        if (!A.enabled || !B.enabled || A.frame == B.frame) continue;
+        if (allowed.count({a, b})) continue;
+        auto c = clearance.find({a, b});
+        if (c != clearance.end())
+          pairs.push_back({a, b, c->second});
+        else
+          plain.push_back({a, b, 0.0});
+      }
+    }
+    // Moving-vs-fixed pairs first: in a cell those are the likely contacts (table, glass, fixture).
+    std::stable_sort(plain.begin(), plain.end(), [&](const Pair& x, const Pair& y) {
+      const bool fx = bodies[x.a].frame == 0 || bodies[x.b].frame == 0;
+      const bool fy = bodies[y.a].frame == 0 || bodies[y.b].frame == 0;
+      return fx > fy;
+    });
+    pairs.insert(pairs.end(), plain.begin(), plain.end());
+  }
+
+  void check_body(int b) const {
+    if (b < 0 || b >= static_cast<int>(bodies.size())) {
+      std::ostringstream s;
+      s << "body index " << b << " out of range (scene has " << bodies.size() << " bodies)";
+      throw InvalidArgument(s.str());
+    }
+  }
+
+  void world_poses(const Eigen::Isometry3d* frame_poses, std::vector<Eigen::Isometry3d>& T,
+                   std::vector<Box3>& box) const {
+    T.resize(bodies.size());
+    box.resize(bodies.size());
+    for (std::size_t i = 0; i < bodies.size(); ++i) {
+      const Body& B = bodies[i];
+      T[i] = B.frame == 0 ? B.T_frame_body : frame_poses[B.frame - 1] * B.T_frame_body;
+      box[i] = world_box(B.local_box, T[i]);
+    }
+  }
+
+  DistanceResult pair_distance(int a, int b, const std::vector<Eigen::Isometry3d>& T) const {
+    fcl::DistanceRequestd req(true);
+    req.distance_tolerance = 1e-9;
+    req.gjk_solver_type = fcl::GST_INDEP;
+    fcl::DistanceResultd res;
+    fcl::distance(bodies[a].geometry.get(), T[a], bodies[b].geometry.get(), T[b], req, res);
+    DistanceResult out;
+    out.body_a = a;
+    out.body_b = b;
+    out.distance = res.min_distance;
+    out.point_a = res.nearest_points[0];
+    out.point_b = res.nearest_points[1];
+    if (out.distance <= 0.0) {
+      // In contact: report 0 and a contact point for both witnesses.
+      fcl::CollisionRequestd creq(1, true);
+      fcl::CollisionResultd cres;
+      fcl::collide(bodies[a].geometry.get(), T[a], bodies[b].geometry.get(), T[b], creq, cres);
+      out.distance = 0.0;
+      if (cres.numContacts() > 0) out.point_a = out.point_b = cres.getContact(0).pos;
+    }
+    return out;
+  }
+};
+
+CollisionScene::CollisionScene() : impl_(std::make_unique<Impl>()) {}
+CollisionScene::~CollisionScene() = default;
+CollisionScene::CollisionScene(CollisionScene&&) noexcept = default;
+CollisionScene& CollisionScene::operator=(CollisionScene&&) noexcept = default;
+
+int CollisionScene::add_frame(const std::string& name) {
+  if (name.empty()) throw InvalidArgument("frame name must not be empty");
+  if (std::find(impl_->frames.begin(), impl_->frames.end(), name) != impl_->frames.end())
+    throw InvalidArgument("frame '" + name + "' already exists");
+  impl_->frames.push_back(name);
+  return static_cast<int>(impl_->frames.size()) - 1;
+}
+
+int CollisionScene::frame_index(const std::string& name) const {
+  if (name.empty()) return 0;
+  auto it = std::find(impl_->frames.begin(), impl_->frames.end(), name);
+  if (it == impl_->frames.end()) throw InvalidArgument("unknown frame '" + name + "'");
+  return static_cast<int>(it - impl_->frames.begin());
+}
+
+std::size_t CollisionScene::num_frames() const { return impl_->frames.size(); }
+
+const std::string& CollisionScene::frame_name(int frame) const {
+  if (frame < 0 || frame >= static_cast<int>(impl_->frames.size())) throw InvalidArgument("frame index out of range");
+  return impl_->frames[frame];
+}
+
+int CollisionScene::add_body(const std::string& name, int frame, const Shape& shape,
+                             const Eigen::Isometry3d& T_frame_body) {
+  if (name.empty()) throw InvalidArgument("body name must not be empty");
+  for (const auto& b : impl_->bodies)
+    if (b.name == name) throw InvalidArgument("body '" + name + "' already exists");
+  if (frame < 0 || frame >= static_cast<int>(impl_->frames.size()))
+    throw InvalidArgument("body '" + name + "': frame index out of range");
+  if (!T_frame_body.matrix().allFinite()) throw InvalidArgument("body '" + name + "': pose is not finite");
+  if (shape.type == Shape::Type::Mesh && !shape.mesh) throw InvalidArgument("body '" + name + "': mesh missing");
+  Impl::Body b;
+  b.name = name;
+  b.frame = frame;
+  b.shape = shape;
+  b.T_frame_body = T_frame_body;
+  b.geometry = make_geometry(shape);
+  b.hull = hull_points(shape);
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const auto& p : b.hull) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  b.local_box = {0.5 * (lo + hi), 0.5 * (hi - lo)};
+  impl_->bodies.push_back(std::move(b));
+  impl_->rebuild();
+  return static_cast<int>(impl_->bodies.size()) - 1;
+}
+
+void CollisionScene::set_body_pose(int body, const Eigen::Isometry3d& T_frame_body) {
+  impl_->check_body(body);
+  if (!T_frame_body.matrix().allFinite()) throw InvalidArgument("body pose is not finite");
+  impl_->bodies[body].T_frame_body = T_frame_body;
+}
+
+void CollisionScene::set_body_enabled(int body, bool enabled) {
+  impl_->check_body(body);
+  impl_->bodies[body].enabled = enabled;
+  impl_->rebuild();
+}
+
+int CollisionScene::body_index(const std::string& name) const {
+  for (std::size_t i = 0; i < impl_->bodies.size(); ++i)
+    if (impl_->bodies[i].name == name) return static_cast<int>(i);
+  throw InvalidArgument("unknown body '" + name + "'");
+}
+
+std::size_t CollisionScene::num_bodies() const { return impl_->bodies.size(); }
+const std::string& CollisionScene::body_name(int body) const {
+  impl_->check_body(body);
+  return impl_->bodies[body].name;
+}
+int CollisionScene::body_frame(int body) const {
+  impl_->check_body(body);
+  return impl_->bodies[body].frame;
+}
+const Shape& CollisionScene::body_shape(int body) const {
+  impl_->check_body(body);
+  return impl_->bodies[body].shape;
+}
+const Eigen::Isometry3d& CollisionScene::body_pose(int body) const {
+  impl_->check_body(body);
+  return impl_->bodies[body].T_frame_body;
+}
+std::size_t CollisionScene::body_triangles(int body) const {
+  impl_->check_body(body);
+  const Shape& s = impl_->bodies[body].shape;
+  if (s.type == Shape::Type::Mesh) return s.mesh->triangles.size();
+  return s.type == Shape::Type::Box ? 12 : 0;
+}
+
+void CollisionScene::allow(int a, int b, bool is_allowed) {
+  impl_->check_body(a);
+  impl_->check_body(b);
+  if (a == b) return;
+  if (is_allowed)
+    impl_->allowed[key(a, b)] = true;
+  else
+    impl_->allowed.erase(key(a, b));
+  impl_->rebuild();
+}
+
+bool CollisionScene::allowed(int a, int b) const {
+  impl_->check_body(a);
+  impl_->check_body(b);
+  return impl_->allowed.count(key(a, b)) > 0;
+}
+
+void CollisionScene::set_clearance(int a, int b, double margin) {
+  impl_->check_body(a);
+  impl_->check_body(b);
+  if (!std::isfinite(margin)) throw InvalidArgument("clearance margin must be finite");
+  if (margin > 0.0)
+    impl_->clearance[key(a, b)] = margin;
+  else
+    impl_->clearance.erase(key(a, b));
+  impl_->rebuild();
+}
+
+double CollisionScene::clearance(int a, int b) const {
+  impl_->check_body(a);
+  impl_->check_body(b);
+  auto it = impl_->clearance.find(key(a, b));
+  return it == impl_->clearance.end() ? 0.0 : it->second;
+}
+
+std::vector<std::pair<int, int>> CollisionScene::active_pairs() const {
+  std::vector<std::pair<int, int>> out;
+  for (const auto& p : impl_->pairs) out.emplace_back(p.a, p.b);
+  return out;
+}
+
+CheckResult CollisionScene::check(const Eigen::Isometry3d* frame_poses) const {
+  thread_local std::vector<Eigen::Isometry3d> T;
+  thread_local std::vector<Box3> box;
+  impl_->world_poses(frame_poses, T, box);
+  CheckResult out;
+  const auto& bodies = impl_->bodies;
+  for (const auto& p : impl_->pairs) {
+    if (!boxes_within(box[p.a], box[p.b], p.margin)) continue;
+    if (p.margin > 0.0) {
+      // Cheap exit first: no contact and a gap above the margin is the common case near the glass.
+      fcl::DistanceRequestd req(false);
+      req.distance_tolerance = 1e-9;
+      req.gjk_solver_type = fcl::GST_INDEP;
+      fcl::DistanceResultd res;
+      const double d = fcl::distance(bodies[p.a].geometry.get(), T[p.a], bodies[p.b].geometry.get(), T[p.b], req, res);
+      if (d < p.margin) {
+        out.collision = true;
+        out.clearance_violation = true;
+        out.body_a = p.a;
+        out.body_b = p.b;
+        out.distance = std::max(d, 0.0);
+        return out;
+      }
+    } else {
+      fcl::CollisionRequestd req(1, false);
+      fcl::CollisionResultd res;
+      fcl::collide(bodies[p.a].geometry.get(), T[p.a], bodies[p.b].geometry.get(), T[p.b], req, res);
+      if (res.isCollision()) {
+        out.collision = true;
+        out.body_a = p.a;
+        out.body_b = p.b;
+        out.distance = 0.0;
+        return out;
+      }
+    }
+  }
+  return out;
+}
+
+DistanceResult CollisionScene::distance(const Eigen::Isometry3d* frame_poses, int a, int b) const {
+  std::vector<Eigen::Isometry3d> T;
+  std::vector<Box3> box;
+  impl_->world_poses(frame_poses, T, box);
+  if (a >= 0 || b >= 0) {
+    impl_->check_body(a);
+    impl_->check_body(b);
+    if (a == b) throw InvalidArgument("distance: a body and itself");
+    return impl_->pair_distance(a, b, T);
+  }
+  // Nearest boxes first; stop once the next box gap cannot beat the best distance.
+  std::vector<std::pair<double, std::size_t>> order;
+  order.reserve(impl_->pairs.size());
+  for (std::size_t i = 0; i < impl_->pairs.size(); ++i)
+    order.emplace_back(box_gap(box[impl_->pairs[i].a], box[impl_->pairs[i].b]), i);
+  std::sort(order.begin(), order.end());
+  DistanceResult best;
+  for (const auto& [gap, i] : order) {
+    if (gap >= best.distance) break;
+    DistanceResult r = impl_->pair_distance(impl_->pairs[i].a, impl_->pairs[i].b, T);
+    if (r.distance < best.distance) best = r;
+    if (best.distance <= 0.0) break;
+  }
+  return best;
+}
+
+std::vector<DistanceResult> CollisionScene::pair_distances(const Eigen::Isometry3d* frame_poses, double cutoff) const {
+  std::vector<Eigen::Isometry3d> T;
+  std::vector<Box3> box;
+  impl_->world_poses(frame_poses, T, box);
+  std::vector<DistanceResult> out(impl_->pairs.size());
+  for (std::size_t i = 0; i < impl_->pairs.size(); ++i) {
+    const auto& p = impl_->pairs[i];
+    if (box_gap(box[p.a], box[p.b]) > cutoff) {
+      out[i].body_a = p.a;
+      out[i].body_b = p.b;
+      continue;
+    }
+    out[i] = impl_->pair_distance(p.a, p.b, T);
+  }
+  return out;
+}
+
+double CollisionScene::body_radius_about(int body, const Eigen::Vector3d& p_frame) const {
+  impl_->check_body(body);
+  const auto& B = impl_->bodies[body];
+  double r = 0.0;
+  if (B.shape.type == Shape::Type::Sphere) return (B.T_frame_body.translation() - p_frame).norm() + B.shape.radius;
+  for (const auto& v : B.hull) r = std::max(r, (B.T_frame_body * v - p_frame).norm());
+  return r;
+}
+
+}  // namespace hp6glue

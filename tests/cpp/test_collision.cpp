@@ -1,0 +1,179 @@
+// Unit tests of mesh.hpp and collision.hpp: analytic distances of primitives and meshes, witness
+// points, the broad phase, allowed and clearance pairs, and mesh files that must be rejected.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "hp6glue/collision.hpp"
+#include "hp6glue/error.hpp"
+#include "hp6glue/mesh.hpp"
+
+using namespace hp6glue;
+
+namespace {
+
+Eigen::Isometry3d at(double x, double y, double z, double yaw = 0.0) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x, y, z);
+  return T;
+}
+
+// Closed box mesh with edge lengths `size`, centred.
+TriangleMesh box_mesh(const Eigen::Vector3d& size) {
+  std::vector<Eigen::Vector3d> v;
+  for (int i = 0; i < 8; ++i)
+    v.emplace_back((i & 1 ? 0.5 : -0.5) * size.x(), (i & 2 ? 0.5 : -0.5) * size.y(), (i & 4 ? 0.5 : -0.5) * size.z());
+  std::vector<Eigen::Vector3i> t = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                                    {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  return make_mesh(v, t, "box");
+}
+
+std::filesystem::path temp_file(const std::string& name, const std::string& text) {
+  auto dir = std::filesystem::temp_directory_path() / ("hp6glue_test_collision_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  auto p = dir / name;
+  std::ofstream(p, std::ios::binary) << text;
+  return p;
+}
+
+// Two bodies on two moving frames; returns the distance with frame poses Ta, Tb.
+DistanceResult two_body_distance(const Shape& a, const Shape& b, const Eigen::Isometry3d& Ta,
+                                 const Eigen::Isometry3d& Tb) {
+  CollisionScene s;
+  const int fa = s.add_frame("a"), fb = s.add_frame("b");
+  s.add_body("A", fa, a);
+  s.add_body("B", fb, b);
+  const Eigen::Isometry3d poses[2] = {Ta, Tb};
+  return s.distance(poses);
+}
+
+}  // namespace
+
+TEST(Collision, SphereSphereDistance) {
+  auto r = two_body_distance(Shape::sphere(0.2), Shape::sphere(0.3), at(0, 0, 0), at(1, 0, 0));
+  EXPECT_NEAR(r.distance, 0.5, 1e-9);
+  EXPECT_LT((r.point_a - Eigen::Vector3d(0.2, 0, 0)).norm(), 1e-6);
+  EXPECT_LT((r.point_b - Eigen::Vector3d(0.7, 0, 0)).norm(), 1e-6);
+}
+
+TEST(Collision, BoxBoxRotatedDistance) {
+  // A unit cube turned 45 degrees about z points a vertical edge at the other cube's face.
+  auto r = two_body_distance(Shape::box({1, 1, 1}), Shape::box({1, 1, 1}), at(0, 0, 0), at(3, 0.1, 0, M_PI / 4));
+  EXPECT_NEAR(r.distance, 3.0 - 0.5 * std::sqrt(2.0) - 0.5, 1e-6);
+  EXPECT_NEAR(r.point_a.x(), 0.5, 1e-6);
+  EXPECT_NEAR(r.point_b.x(), 3.0 - 0.5 * std::sqrt(2.0), 1e-6);
+}
+
+TEST(Collision, SphereBoxEdgeDistance) {
+  auto r = two_body_distance(Shape::box({1, 1, 1}), Shape::sphere(0.1), at(0, 0, 0), at(1, 1, 0.2));
+  EXPECT_NEAR(r.distance, std::sqrt(0.5) - 0.1, 1e-6);
+}
+
+TEST(Collision, CylinderAboveTableDistance) {
+  // Nozzle-like cylinder (axis z) standing 3 mm above a table top at z = 0.
+  auto r = two_body_distance(Shape::box({2, 2, 0.04}), Shape::cylinder(0.01, 0.1), at(0, 0, -0.02),
+                             at(0.3, 0.2, 0.053));
+  EXPECT_NEAR(r.distance, 0.003, 1e-6);
+}
+
+TEST(Collision, MeshMeshDistanceAndWitnesses) {
+  auto r = two_body_distance(Shape::from_mesh(box_mesh({1, 1, 1})), Shape::from_mesh(box_mesh({0.5, 0.5, 0.5})),
+                             at(0.2, -0.1, 0.3), at(1.7, 0.3, 0.2, M_PI / 4));
+  const double expect = 1.7 - 0.25 * std::sqrt(2.0) - 0.7;
+  EXPECT_NEAR(r.distance, expect, 1e-9);
+  EXPECT_NEAR(r.point_a.x(), 0.7, 1e-9);  // witness points in the scene frame
+  EXPECT_NEAR(r.point_b.x(), 1.7 - 0.25 * std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(r.point_b.y(), 0.3, 1e-9);
+}
+
+TEST(Collision, MeshSphereDistance) {
+  auto r = two_body_distance(Shape::from_mesh(box_mesh({1, 1, 1})), Shape::sphere(0.05), at(0, 0, 0),
+                             at(0, 0, 0.5 + 0.05 + 0.0042));
+  EXPECT_NEAR(r.distance, 0.0042, 1e-6);
+}
+
+TEST(Collision, ContactReportsZeroAndPair) {
+  CollisionScene s;
+  const int f = s.add_frame("link");
+  const int table = s.add_body("table", 0, Shape::box({2, 2, 0.1}), at(0, 0, -0.05));
+  const int link = s.add_body("link", f, Shape::from_mesh(box_mesh({0.1, 0.1, 0.4})));
+  Eigen::Isometry3d pose = at(0.5, 0, 0.25);  // 5 cm above the table
+  auto c = s.check(&pose);
+  EXPECT_FALSE(c.collision);
+  EXPECT_NEAR(s.distance(&pose).distance, 0.05, 1e-9);
+  pose = at(0.5, 0, 0.19);  // 1 cm into it
+  c = s.check(&pose);
+  ASSERT_TRUE(c.collision);
+  EXPECT_EQ(std::min(c.body_a, c.body_b), table);
+  EXPECT_EQ(std::max(c.body_a, c.body_b), link);
+  EXPECT_EQ(s.distance(&pose).distance, 0.0);
+  s.allow(table, link);
+  EXPECT_FALSE(s.check(&pose).collision);
+  EXPECT_TRUE(s.active_pairs().empty());
+}
+
+TEST(Collision, ClearancePairFailsBelowMargin) {
+  CollisionScene s;
+  const int f = s.add_frame("tool");
+  const int glass = s.add_body("glass", 0, Shape::from_mesh(box_mesh({1, 1, 0.004})), at(0, 0, -0.002));
+  const int tip = s.add_body("nozzle", f, Shape::cylinder(0.002, 0.02));
+  s.set_clearance(glass, tip, 0.003);
+  Eigen::Isometry3d pose = at(0.1, 0.1, 0.01 + 0.004);  // 4 mm stand-off
+  EXPECT_FALSE(s.check(&pose).collision);
+  pose = at(0.1, 0.1, 0.01 + 0.002);  // 2 mm: clear of contact but under the 3 mm margin
+  auto c = s.check(&pose);
+  EXPECT_TRUE(c.collision);
+  EXPECT_TRUE(c.clearance_violation);
+  EXPECT_NEAR(c.distance, 0.002, 1e-6);
+  s.set_clearance(glass, tip, 0.0);
+  EXPECT_FALSE(s.check(&pose).collision);
+}
+
+TEST(Collision, SameFrameAndFixedPairsAreNotChecked) {
+  CollisionScene s;
+  const int f = s.add_frame("link");
+  s.add_body("a", f, Shape::sphere(0.1));
+  s.add_body("b", f, Shape::sphere(0.1));  // overlapping, same frame
+  s.add_body("table", 0, Shape::box({1, 1, 1}));
+  s.add_body("fixture", 0, Shape::box({1, 1, 1}));  // overlapping fixed bodies
+  EXPECT_EQ(s.active_pairs().size(), 4u);
+  Eigen::Isometry3d pose = at(0, 0, 2);
+  EXPECT_FALSE(s.check(&pose).collision);
+}
+
+TEST(Mesh, LoadsAsciiStlAndObjWithScale) {
+  const auto stl = temp_file("tet.stl",
+                             "solid t\n"
+                             "facet normal 0 0 -1\nouter loop\nvertex 0 0 0\nvertex 0 10 0\nvertex 10 0 0\nendloop\n"
+                             "endfacet\nfacet normal 0 -1 0\nouter loop\nvertex 0 0 0\nvertex 10 0 0\nvertex 0 0 10\n"
+                             "endloop\nendfacet\nendsolid t\n");
+  TriangleMesh m = load_mesh(stl.string(), Eigen::Vector3d::Constant(0.001));
+  EXPECT_EQ(m.triangles.size(), 2u);
+  EXPECT_NEAR(m.max_corner().x(), 0.01, 1e-12);
+  const auto obj = temp_file("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n");
+  m = load_mesh(obj.string());
+  EXPECT_EQ(m.triangles.size(), 2u);  // the quad is triangulated
+}
+
+TEST(Mesh, RejectsBadFilesNamingThem) {
+  auto expect_input_error = [](const std::string& path, const std::string& what) {
+    try {
+      load_mesh(path);
+      ADD_FAILURE() << path << " was accepted";
+    } catch (const InputError& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find(path), std::string::npos) << msg;
+      EXPECT_NE(msg.find(what), std::string::npos) << msg;
+    }
+  };
+  expect_input_error("/nonexistent/dir/gun.stl", "does not exist");
+  expect_input_error(temp_file("empty.stl", "").string(), "empty");
+  expect_input_error(temp_file("notes.obj", "this is not a mesh at all\n").string(), "");
+  expect_input_error(temp_file("nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n").string(), "");
+  expect_input_error(temp_file("flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").string(), "");
+  expect_input_error(temp_file("points.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\n").string(), "");
+}
