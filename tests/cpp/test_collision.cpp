@@ -177,3 +177,133 @@ TEST(Mesh, RejectsBadFilesNamingThem) {
   expect_input_error(temp_file("flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").string(), "");
   expect_input_error(temp_file("points.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\n").string(), "");
 }
+
+namespace {
+
+// A small test arm: yaw joint at 0.3 m height, two pitch joints (links of 0.5 m and 0.4 m along x),
+// a fixed tip frame. Links: base, link1 (yaw), link2 (pitch), link3 (pitch), tip (fixed to link3).
+ChainKinematics test_arm() {
+  ChainKinematics c;
+  c.dof = 3;
+  c.link_names = {"base", "link1", "link2", "link3", "tip"};
+  c.link_poses = [](const double* q, Eigen::Isometry3d* P) {
+    P[0] = Eigen::Isometry3d::Identity();
+    P[1] = at(0, 0, 0.3, q[0]);
+    P[2] = P[1] * Eigen::Isometry3d(Eigen::AngleAxisd(q[1], Eigen::Vector3d::UnitY()));
+    Eigen::Isometry3d j3 = Eigen::Isometry3d::Identity();
+    j3.translation() = Eigen::Vector3d(0.5, 0, 0);
+    j3.linear() = Eigen::AngleAxisd(q[2], Eigen::Vector3d::UnitY()).toRotationMatrix();
+    P[3] = P[2] * j3;
+    P[4] = P[3] * at(0.4, 0, 0);
+  };
+  return c;
+}
+
+RobotScene test_arm_scene() {
+  RobotScene r(test_arm(), {0.0, 0.0, 0.0});
+  r.add_link_body("base", "base_body", Shape::cylinder(0.1, 0.1), at(0, 0, 0.05));
+  r.add_link_body("link2", "link2_body", Shape::from_mesh(box_mesh({0.5, 0.08, 0.08})), at(0.25, 0, 0));
+  r.add_link_body("link3", "link3_body", Shape::box({0.4, 0.06, 0.06}), at(0.2, 0, 0));
+  r.add_link_body("tip", "tool", Shape::sphere(0.04));
+  r.scene().add_body("table", 0, Shape::box({3, 3, 0.1}), at(0, 0, -0.05));
+  r.allow_adjacent();
+  return r;
+}
+
+}  // namespace
+
+TEST(RobotScene, AdjacentLinksAllowedOthersChecked) {
+  RobotScene r = test_arm_scene();
+  const auto& s = r.scene();
+  const int base = s.body_index("base_body"), l2 = s.body_index("link2_body"), l3 = s.body_index("link3_body"),
+            tool = s.body_index("tool"), table = s.body_index("table");
+  EXPECT_FALSE(s.allowed(base, l2));  // two joints apart (link1 carries no body)
+  EXPECT_TRUE(s.allowed(l2, l3));
+  EXPECT_TRUE(s.allowed(l3, tool));   // rigid
+  EXPECT_FALSE(s.allowed(l2, tool));  // the tool sits on the tip frame, not on link3's joint
+  EXPECT_EQ(s.body_frame(base), 0);   // the base is part of the fixed scene...
+  for (const auto& p : s.active_pairs())  // ... so base and table are never paired
+    EXPECT_FALSE((p.first == base && p.second == table) || (p.first == table && p.second == base));
+}
+
+TEST(RobotScene, ArmDrivenIntoTableReportsThePair) {
+  RobotScene r = test_arm_scene();
+  const double q[2][3] = {{0.3, 0.2, -0.1}, {0.3, 0.7, -1.4}};  // clear; link2's end 2 cm into the table
+  CheckResult out[2];
+  r.check(&q[0][0], 2, out);
+  EXPECT_FALSE(out[0].collision);
+  ASSERT_TRUE(out[1].collision);
+  const auto& s = r.scene();
+  EXPECT_EQ(std::min(out[1].body_a, out[1].body_b), s.body_index("link2_body"));
+  EXPECT_EQ(std::max(out[1].body_a, out[1].body_b), s.body_index("table"));
+  DistanceResult d[1];
+  r.distance(&q[0][0], 1, d);
+  // The tool sphere is the lowest point at q[0]: tip at z = 0.3 - 0.5 sin(0.2) - 0.4 sin(0.1), minus r.
+  EXPECT_NEAR(d[0].distance, 0.3 - 0.5 * std::sin(0.2) - 0.4 * std::sin(0.1) - 0.04, 1e-6);
+}
+
+TEST(RobotScene, MotionCheckCatchesThinWallBetweenWaypoints) {
+  RobotScene r = test_arm_scene();
+  // A 5 mm wall across the arm's sweep; the two waypoints are 0.3 rad (0.27 m at the tool) apart.
+  r.scene().add_body("wall", 0, Shape::box({0.2, 0.005, 0.2}), at(0.7, 0, 0.3));
+  const double q[2][3] = {{-0.15, 0, 0}, {0.15, 0, 0}};
+  CheckResult ends[2];
+  r.check(&q[0][0], 2, ends);
+  EXPECT_FALSE(ends[0].collision);  // a waypoint-only check passes...
+  EXPECT_FALSE(ends[1].collision);
+  const MotionResult m = r.check_motion(&q[0][0], 2, 0.001);  // ...the motion check does not
+  ASSERT_TRUE(m.collision);
+  EXPECT_EQ(m.segment, 0u);
+  EXPECT_EQ(r.scene().body_name(std::max(m.contact.body_a, m.contact.body_b)), "wall");
+  // Independent answer: link3's corner (x = 0.5 + 0.4, y = -0.03 in the arm) reaches the wall's face
+  // y = -0.0025 first; the corner at radius sqrt(0.9^2 + 0.03^2) turns by atan2. Check by bracketing.
+  auto state_collides = [&](double t) {
+    const double qt[3] = {-0.15 + 0.3 * t, 0, 0};
+    CheckResult c;
+    r.check(qt, 1, &c);
+    return c.collision;
+  };
+  EXPECT_TRUE(state_collides(m.fraction));
+  for (double t = 0.0; t < m.fraction - 1e-4; t += 1e-4) ASSERT_FALSE(state_collides(t)) << t;
+}
+
+TEST(RobotScene, SweptBoundCoversEveryPointsPath) {
+  RobotScene r = test_arm_scene();
+  ChainKinematics arm = test_arm();
+  const auto& s = r.scene();
+  std::srand(7);
+  auto rnd = [] { return 2.0 * std::rand() / RAND_MAX - 1.0; };
+  for (int trial = 0; trial < 50; ++trial) {
+    double a[3], b[3], dq[3];
+    for (int j = 0; j < 3; ++j) {
+      a[j] = 2 * rnd();
+      b[j] = a[j] + 0.5 * rnd();
+      dq[j] = b[j] - a[j];
+    }
+    for (const char* name : {"link2_body", "link3_body", "tool"}) {
+      const int body = s.body_index(name);
+      const double bound = r.swept_bound(body, dq);
+      // Path length of the body's farthest corners, by dense sampling (a lower bound of the truth).
+      const Eigen::Vector3d h = s.body_shape(body).type == Shape::Type::Sphere
+                                    ? Eigen::Vector3d::Constant(0.04)
+                                    : Eigen::Vector3d(s.body_shape(body).type == Shape::Type::Box
+                                                          ? 0.5 * s.body_shape(body).size
+                                                          : Eigen::Vector3d(0.25, 0.04, 0.04));
+      const int f = s.body_frame(body) - 1;
+      for (int corner = 0; corner < 8; ++corner) {
+        const Eigen::Vector3d p(corner & 1 ? h.x() : -h.x(), corner & 2 ? h.y() : -h.y(), corner & 4 ? h.z() : -h.z());
+        Eigen::Isometry3d P[5];
+        Eigen::Vector3d prev;
+        double length = 0.0;
+        for (int k = 0; k <= 400; ++k) {
+          const double t = k / 400.0, q[3] = {a[0] + t * dq[0], a[1] + t * dq[1], a[2] + t * dq[2]};
+          arm.link_poses(q, P);
+          const Eigen::Vector3d x = P[f] * (s.body_pose(body) * p);
+          if (k > 0) length += (x - prev).norm();
+          prev = x;
+        }
+        EXPECT_LE(length, bound + 1e-9) << name;
+      }
+    }
+  }
+}
