@@ -9,6 +9,7 @@ namespace py = pybind11;
 void bind_rotation(py::module_& m);
 void bind_transform(py::module_& m);
 void bind_kinematics(py::module_& m);
+void bind_collision(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "hp6glue C++ core: rotations, transforms, kinematics and collision (use the hp6glue package API).";
@@ -35,4 +36,5 @@ PYBIND11_MODULE(_core, m) {
   bind_rotation(m);
   bind_transform(m);
   bind_kinematics(m);
+  bind_collision(m);
 }

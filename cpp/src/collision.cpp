@@ -481,6 +481,42 @@ RobotScene::RobotScene(ChainKinematics chain, const std::vector<double>& q_ref) 
   for (std::size_t j = 0; j + 1 < J; ++j) axis_gap_[j] = (o_base[j + 1] - o_base[j]).norm();
 }
 
+RobotScene RobotScene::from_model(const RobotModel& model, std::vector<double> q_ref) {
+  auto shared = std::make_shared<const RobotModel>(model);
+  ChainKinematics chain;
+  chain.dof = shared->dof();
+  chain.link_names = shared->link_names();
+  chain.link_poses = [shared](const double* q, Eigen::Isometry3d* out) {
+    const auto P = shared->link_poses(q);
+    std::copy(P.begin(), P.end(), out);
+  };
+  if (q_ref.empty())
+    for (const auto& l : shared->limits()) q_ref.push_back(0.5 * (l.lower + l.upper));
+  RobotScene r(std::move(chain), q_ref);
+  std::map<std::string, int> count;
+  for (const auto& g : shared->collision_geometry()) {
+    const int i = count[g.link]++;
+    const std::string name = i == 0 ? g.link : g.link + "#" + std::to_string(i);
+    Shape shape;
+    switch (g.type) {
+      case CollisionGeometry::Type::Mesh:
+        shape = Shape::from_mesh(load_mesh(g.mesh_path, g.scale));
+        break;
+      case CollisionGeometry::Type::Box:
+        shape = Shape::box(g.size);
+        break;
+      case CollisionGeometry::Type::Cylinder:
+        shape = Shape::cylinder(g.size.x(), g.size.y());
+        break;
+      case CollisionGeometry::Type::Sphere:
+        shape = Shape::sphere(g.size.x());
+        break;
+    }
+    r.add_link_body(g.link, name, shape, g.origin);
+  }
+  return r;
+}
+
 int RobotScene::link_frame(const std::string& link) const {
   for (std::size_t k = 0; k < chain_.link_names.size(); ++k)
     if (chain_.link_names[k] == link) return static_cast<int>(k) + 1;

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "hp6glue/mesh.hpp"
+#include "hp6glue/robot_model.hpp"
 
 namespace hp6glue {
 
@@ -144,6 +145,10 @@ class RobotScene {
   /// `q_ref` (dof values, e.g. mid-limits) is where the joint axes are measured by small joint moves;
   /// every joint must be revolute.
   RobotScene(ChainKinematics chain, const std::vector<double>& q_ref);
+  /// The model's chain with one body per <collision> element of its links (named after the link,
+  /// "<link>#<i>" from a link's second element on; meshes loaded with their URDF scale). q_ref
+  /// empty: the middle of the joint limits.
+  static RobotScene from_model(const RobotModel& model, std::vector<double> q_ref = {});
 
   CollisionScene& scene() { return scene_; }
   const CollisionScene& scene() const { return scene_; }
