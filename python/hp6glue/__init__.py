@@ -29,11 +29,13 @@ __all__ = [
     "UnreachableError",
     "ValidationError",
     "Robot",
+    "Scene",
 ]
 
 # Public names provided by submodules, resolved lazily (PEP 562).
 _LAZY = {
     "Robot": ("hp6glue.robot", "Robot"),
+    "Scene": ("hp6glue.collision", "Scene"),
 }
 
 
