@@ -124,13 +124,17 @@ rpy_deg = [0.0, 0.0, 0.0]
 
 
 def main(argv: list[str]) -> int:
-    out = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "python/hp6glue/data/tools"
+    out = (
+        Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "python/hp6glue/data/tools"
+    )
     out.mkdir(parents=True, exist_ok=True)
     body, nozzle, tip_z = build()
     body.export(out / "glue_gun_body.stl")
     nozzle.export(out / "glue_gun_nozzle.stl")
     (out / "glue_gun.toml").write_text(TOML.format(tip_z=tip_z))
-    print(f"wrote {out}: body {len(body.faces)} triangles, nozzle {len(nozzle.faces)} triangles, tip z {tip_z} mm")
+    print(
+        f"wrote {out}: body {len(body.faces)} triangles, nozzle {len(nozzle.faces)} triangles, tip z {tip_z} mm"
+    )
     return 0
 
 

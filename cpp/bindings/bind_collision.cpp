@@ -64,10 +64,14 @@ py::tuple mesh_to_arrays(const TriangleMesh& m) {
 
 const char* shape_type(Shape::Type t) {
   switch (t) {
-    case Shape::Type::Mesh: return "mesh";
-    case Shape::Type::Box: return "box";
-    case Shape::Type::Cylinder: return "cylinder";
-    case Shape::Type::Sphere: return "sphere";
+    case Shape::Type::Mesh:
+      return "mesh";
+    case Shape::Type::Box:
+      return "box";
+    case Shape::Type::Cylinder:
+      return "cylinder";
+    case Shape::Type::Sphere:
+      return "sphere";
   }
   return "?";
 }
@@ -268,7 +272,8 @@ void bind_collision(py::module_& m) {
              return RobotScene::from_model(model, std::move(q_ref));
            }),
            py::arg("model"), py::arg("q_ref") = std::vector<double>{})
-      .def_property_readonly("scene", py::overload_cast<>(&RobotScene::scene), py::return_value_policy::reference_internal)
+      .def_property_readonly("scene", py::overload_cast<>(&RobotScene::scene),
+                             py::return_value_policy::reference_internal)
       .def_property_readonly("dof", &RobotScene::dof)
       .def_property_readonly("link_names", &RobotScene::link_names)
       .def("link_frame", &RobotScene::link_frame, py::arg("link"))

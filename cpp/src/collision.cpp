@@ -2,9 +2,11 @@
 // narrow phase (collide for plain pairs, distance for clearance pairs and distance queries).
 #include "hp6glue/collision.hpp"
 
+#include <fcl/fcl.h>
+#include <fcl/narrowphase/detail/primitive_shape_algorithm/triangle_distance.h>
+
 #include <algorithm>
 #include <cmath>
-#include <fcl/fcl.h>
 #include <map>
 #include <sstream>
 
@@ -68,17 +70,85 @@ struct Box3 {
   Eigen::Vector3d c, h;  // centre and half extents
 };
 
-Box3 world_box(const Box3& local, const Eigen::Isometry3d& T) {
-  return {T * local.c, T.linear().cwiseAbs() * local.h};
-}
+Box3 world_box(const Box3& local, const Eigen::Isometry3d& T) { return {T * local.c, T.linear().cwiseAbs() * local.h}; }
 
 // Lower bound of the distance between the shapes inside two boxes (0 when they overlap).
-double box_gap(const Box3& a, const Box3& b) {
-  return ((a.c - b.c).cwiseAbs() - a.h - b.h).cwiseMax(0.0).norm();
-}
+double box_gap(const Box3& a, const Box3& b) { return ((a.c - b.c).cwiseAbs() - a.h - b.h).cwiseMax(0.0).norm(); }
 
 bool boxes_within(const Box3& a, const Box3& b, double margin) {
   return (((a.c - b.c).cwiseAbs() - a.h - b.h).array() <= margin).all();
+}
+
+// An oriented box in the scene frame: centre, axes (columns) and half extents.
+struct Obb {
+  Eigen::Vector3d c;
+  Eigen::Matrix3d R;
+  Eigen::Vector3d h;
+};
+
+Obb world_obb(const Box3& local, const Eigen::Isometry3d& T) { return {T * local.c, T.linear(), local.h}; }
+
+// Separating-axis test (15 axes): false when some axis separates the boxes by more than `margin`,
+// which proves their contents are farther apart than `margin`.
+bool obbs_within(const Obb& a, const Obb& b, double margin) {
+  const Eigen::Matrix3d R = a.R.transpose() * b.R;  // b's axes in a's frame
+  const Eigen::Vector3d t = a.R.transpose() * (b.c - a.c);
+  const Eigen::Matrix3d AR = R.cwiseAbs().array() + 1e-12;
+  for (int i = 0; i < 3; ++i)
+    if (std::abs(t[i]) > a.h[i] + AR.row(i).dot(b.h) + margin) return false;
+  for (int j = 0; j < 3; ++j)
+    if (std::abs(t.dot(R.col(j))) > AR.col(j).dot(a.h) + b.h[j] + margin) return false;
+  for (int i = 0; i < 3; ++i) {
+    const int i1 = (i + 1) % 3, i2 = (i + 2) % 3;
+    for (int j = 0; j < 3; ++j) {
+      const int j1 = (j + 1) % 3, j2 = (j + 2) % 3;
+      const double ra = a.h[i1] * AR(i2, j) + a.h[i2] * AR(i1, j);
+      const double rb = b.h[j1] * AR(i, j2) + b.h[j2] * AR(i, j1);
+      const double d = std::abs(t[i2] * R(i1, j) - t[i1] * R(i2, j));
+      // The cross-product axis is not unit length: scale the margin by its norm.
+      const double len = std::sqrt(std::max(0.0, 1.0 - R(i, j) * R(i, j)));
+      if (d > ra + rb + margin * len) return false;
+    }
+  }
+  return true;
+}
+
+using Bvh = fcl::BVHModel<fcl::OBBRSSd>;
+
+// True when some triangle of `a` is closer than `margin` to some triangle of `b` (b at pose T_ab in
+// a's frame). Like FCL's distance traversal but against a fixed threshold, so it stops at the first
+// close pair and prunes everything farther than the margin instead of farther than the best so far.
+bool meshes_within(const Bvh& a, const Bvh& b, const Eigen::Isometry3d& T_ab, double margin) {
+  thread_local std::vector<std::pair<int, int>> stack;
+  stack.clear();
+  stack.emplace_back(0, 0);
+  const Eigen::Matrix3d R = T_ab.linear();
+  const Eigen::Vector3d t = T_ab.translation();
+  Eigen::Vector3d P, Q;
+  while (!stack.empty()) {
+    const auto [ia, ib] = stack.back();
+    stack.pop_back();
+    const auto& na = a.getBV(ia);
+    const auto& nb = b.getBV(ib);
+    if (fcl::distance(R, t, na.bv, nb.bv) >= margin) continue;
+    if (na.isLeaf() && nb.isLeaf()) {
+      const fcl::Triangle& ta = a.tri_indices[na.primitiveId()];
+      const fcl::Triangle& tb = b.tri_indices[nb.primitiveId()];
+      const double d = fcl::detail::TriangleDistance<double>::triDistance(
+          a.vertices[ta[0]], a.vertices[ta[1]], a.vertices[ta[2]], b.vertices[tb[0]], b.vertices[tb[1]],
+          b.vertices[tb[2]], R, t, P, Q);
+      if (d < margin) return true;
+      continue;
+    }
+    if (nb.isLeaf() || (!na.isLeaf() && na.bv.size() > nb.bv.size())) {
+      stack.emplace_back(na.rightChild(), ib);
+      stack.emplace_back(na.leftChild(), ib);
+    } else {
+      stack.emplace_back(ia, nb.rightChild());
+      stack.emplace_back(ia, nb.leftChild());
+    }
+  }
+  return false;
 }
 
 }  // namespace
@@ -344,14 +414,23 @@ std::vector<std::pair<int, int>> CollisionScene::active_pairs() const {
 
 CheckResult CollisionScene::check(const Eigen::Isometry3d* frame_poses) const {
   thread_local std::vector<Eigen::Isometry3d> T;
-  thread_local std::vector<Box3> box;
-  impl_->world_poses(frame_poses, T, box);
-  CheckResult out;
+  thread_local std::vector<Obb> obb;
   const auto& bodies = impl_->bodies;
+  T.resize(bodies.size());
+  obb.resize(bodies.size());
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    const auto& B = bodies[i];
+    T[i] = B.frame == 0 ? B.T_frame_body : frame_poses[B.frame - 1] * B.T_frame_body;
+    obb[i] = world_obb(B.local_box, T[i]);
+  }
+  CheckResult out;
   for (const auto& p : impl_->pairs) {
-    if (!boxes_within(box[p.a], box[p.b], p.margin)) continue;
+    if (!obbs_within(obb[p.a], obb[p.b], p.margin)) continue;
     if (p.margin > 0.0) {
-      // Cheap exit first: no contact and a gap above the margin is the common case near the glass.
+      const auto* ma = dynamic_cast<const Bvh*>(bodies[p.a].geometry.get());
+      const auto* mb = dynamic_cast<const Bvh*>(bodies[p.b].geometry.get());
+      if (ma && mb && !meshes_within(*ma, *mb, T[p.a].inverse() * T[p.b], p.margin)) continue;
+      // Under the margin (or a primitive in the pair): the exact distance for the report.
       fcl::DistanceRequestd req(false);
       req.distance_tolerance = 1e-9;
       req.gjk_solver_type = fcl::GST_INDEP;

@@ -1,10 +1,10 @@
 // Mesh loading with assimp and the checks that keep broken meshes out of the collision scene.
 #include "hp6glue/mesh.hpp"
 
-#include <Eigen/Geometry>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <Eigen/Geometry>
 #include <assimp/Importer.hpp>
 #include <cmath>
 #include <filesystem>
@@ -17,9 +17,7 @@ namespace hp6glue {
 
 namespace {
 
-[[noreturn]] void fail(const std::string& source, const std::string& what) {
-  throw InputError(source + ": " + what);
-}
+[[noreturn]] void fail(const std::string& source, const std::string& what) { throw InputError(source + ": " + what); }
 
 // Drops zero-area triangles and rejects what cannot be a collision mesh.
 void validate(TriangleMesh& m) {
@@ -82,12 +80,11 @@ TriangleMesh load_mesh(const std::string& path, const Eigen::Vector3d& scale) {
   // Geometry as stored: URDF meshes are Z-up; a COLLADA <up_axis> rotation would tip them over.
   importer.SetPropertyBool(AI_CONFIG_IMPORT_COLLADA_IGNORE_UP_DIRECTION, true);
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-  const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices |
-                         aiProcess_SortByPType;
+  const unsigned flags =
+      aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices | aiProcess_SortByPType;
   const aiScene* scene = importer.ReadFile(path, flags);
   if (scene == nullptr) fail(path, std::string("cannot be read as a mesh (") + importer.GetErrorString() + ")");
-  if ((scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE) != 0 && scene->mNumMeshes == 0)
-    fail(path, "file holds no mesh");
+  if ((scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE) != 0 && scene->mNumMeshes == 0) fail(path, "file holds no mesh");
 
   TriangleMesh m;
   m.source = path;

@@ -285,7 +285,9 @@ class Scene:
         self._core.allow_adjacent()
         return index
 
-    def add_box(self, name: str, size: ArrayLike, pose: ArrayLike | None = None, link: str | None = None) -> int:
+    def add_box(
+        self, name: str, size: ArrayLike, pose: ArrayLike | None = None, link: str | None = None
+    ) -> int:
         """Box with edge lengths ``size`` (3,) m, centred at ``pose`` (in R, or in ``link``'s frame)."""
         return self._add(name, _core.Shape.box(np.asarray(size, dtype=float)), pose, link)
 
@@ -295,7 +297,9 @@ class Scene:
         """Cylinder along its z axis, centred at ``pose``."""
         return self._add(name, _core.Shape.cylinder(radius, length), pose, link)
 
-    def add_sphere(self, name: str, radius: float, pose: ArrayLike | None = None, link: str | None = None) -> int:
+    def add_sphere(
+        self, name: str, radius: float, pose: ArrayLike | None = None, link: str | None = None
+    ) -> int:
         return self._add(name, _core.Shape.sphere(radius), pose, link)
 
     def add_mesh(

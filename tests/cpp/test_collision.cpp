@@ -1,11 +1,11 @@
 // Unit tests of mesh.hpp and collision.hpp: analytic distances of primitives and meshes, witness
 // points, the broad phase, allowed and clearance pairs, and mesh files that must be rejected.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
 #include "hp6glue/collision.hpp"
 #include "hp6glue/error.hpp"
@@ -75,8 +75,8 @@ TEST(Collision, SphereBoxEdgeDistance) {
 
 TEST(Collision, CylinderAboveTableDistance) {
   // Nozzle-like cylinder (axis z) standing 3 mm above a table top at z = 0.
-  auto r = two_body_distance(Shape::box({2, 2, 0.04}), Shape::cylinder(0.01, 0.1), at(0, 0, -0.02),
-                             at(0.3, 0.2, 0.053));
+  auto r =
+      two_body_distance(Shape::box({2, 2, 0.04}), Shape::cylinder(0.01, 0.1), at(0, 0, -0.02), at(0.3, 0.2, 0.053));
   EXPECT_NEAR(r.distance, 0.003, 1e-6);
 }
 
@@ -219,9 +219,9 @@ TEST(RobotScene, AdjacentLinksAllowedOthersChecked) {
             tool = s.body_index("tool"), table = s.body_index("table");
   EXPECT_FALSE(s.allowed(base, l2));  // two joints apart (link1 carries no body)
   EXPECT_TRUE(s.allowed(l2, l3));
-  EXPECT_TRUE(s.allowed(l3, tool));   // rigid
-  EXPECT_FALSE(s.allowed(l2, tool));  // the tool sits on the tip frame, not on link3's joint
-  EXPECT_EQ(s.body_frame(base), 0);   // the base is part of the fixed scene...
+  EXPECT_TRUE(s.allowed(l3, tool));       // rigid
+  EXPECT_FALSE(s.allowed(l2, tool));      // the tool sits on the tip frame, not on link3's joint
+  EXPECT_EQ(s.body_frame(base), 0);       // the base is part of the fixed scene...
   for (const auto& p : s.active_pairs())  // ... so base and table are never paired
     EXPECT_FALSE((p.first == base && p.second == table) || (p.first == table && p.second == base));
 }
@@ -284,11 +284,11 @@ TEST(RobotScene, SweptBoundCoversEveryPointsPath) {
       const int body = s.body_index(name);
       const double bound = r.swept_bound(body, dq);
       // Path length of the body's farthest corners, by dense sampling (a lower bound of the truth).
-      const Eigen::Vector3d h = s.body_shape(body).type == Shape::Type::Sphere
-                                    ? Eigen::Vector3d::Constant(0.04)
-                                    : Eigen::Vector3d(s.body_shape(body).type == Shape::Type::Box
-                                                          ? 0.5 * s.body_shape(body).size
-                                                          : Eigen::Vector3d(0.25, 0.04, 0.04));
+      const Eigen::Vector3d h =
+          s.body_shape(body).type == Shape::Type::Sphere
+              ? Eigen::Vector3d::Constant(0.04)
+              : Eigen::Vector3d(s.body_shape(body).type == Shape::Type::Box ? 0.5 * s.body_shape(body).size
+                                                                            : Eigen::Vector3d(0.25, 0.04, 0.04));
       const int f = s.body_frame(body) - 1;
       for (int corner = 0; corner < 8; ++corner) {
         const Eigen::Vector3d p(corner & 1 ? h.x() : -h.x(), corner & 2 ? h.y() : -h.y(), corner & 4 ? h.z() : -h.z());

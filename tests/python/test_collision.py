@@ -13,7 +13,6 @@ from scipy.spatial.transform import Rotation
 
 from hp6glue import InputError, _core
 from hp6glue.collision import Scene, Tool, load_mesh, translation
-from hp6glue.robot import Robot
 
 DAE = """<?xml version="1.0" encoding="utf-8"?>
 <COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
@@ -77,8 +76,12 @@ def test_collada_unit_and_node_transform(tmp_path):
         ("missing.stl", None, "does not exist"),
         ("empty.stl", "", "empty"),
         ("readme.stl", "this is a note, not a mesh\n", ""),
-        ("points.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-         "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n", ""),
+        (
+            "points.ply",
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+            "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n",
+            "",
+        ),
         ("nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", ""),
         ("flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", ""),
     ],
@@ -141,8 +144,15 @@ def convex_distance(va, vb):
         {"type": "eq", "fun": lambda x: x[na:].sum() - 1, "jac": lambda x: np.r_[np.zeros(na), np.ones(nb)]},
     ]
     x0 = np.r_[np.full(na, 1 / na), np.full(nb, 1 / nb)]
-    r = minimize(f, x0, jac=grad, bounds=[(0, 1)] * (na + nb), constraints=cons, method="SLSQP",
-                 options={"ftol": 1e-16, "maxiter": 500})
+    r = minimize(
+        f,
+        x0,
+        jac=grad,
+        bounds=[(0, 1)] * (na + nb),
+        constraints=cons,
+        method="SLSQP",
+        options={"ftol": 1e-16, "maxiter": 500},
+    )
     return np.sqrt(r.fun)
 
 
@@ -183,7 +193,9 @@ def test_nozzle_clearance_is_a_distance_margin():
     f = s.add_frame("tool")
     glass = s.add_body("glass", 0, _core.Shape.box([1.0, 1.0, 0.004]), pose(t=(0, 0, -0.002)))
     tool = Tool.glue_gun()
-    nozzle = s.add_body("nozzle", f, _core.Shape.mesh_file(str(tool.nozzle_mesh), [tool.scale] * 3), np.eye(4))
+    nozzle = s.add_body(
+        "nozzle", f, _core.Shape.mesh_file(str(tool.nozzle_mesh), [tool.scale] * 3), np.eye(4)
+    )
     s.set_clearance(glass, nozzle, 0.003)
     # Tool frame so that the tip (z = 452 mm in the tool frame, pointing down -z of R) is h above z = 0.
     down = Rotation.from_euler("x", np.pi).as_matrix()
@@ -246,7 +258,7 @@ def test_hp6_driven_into_the_table_reports_the_pair(hp6_scene):
     robot = hp6_scene.robot
     # Lower the arm step by step with the nozzle pointing down until the check reports a contact.
     # L forward with B compensating keeps the nozzle vertical; the tip starts 28 mm above the top.
-    qs = np.array([[0.0, l, 0.0, 0.0, -np.pi / 2 + l, 0.0] for l in np.linspace(0.0, 0.6, 121)])
+    qs = np.array([[0.0, a, 0.0, 0.0, -np.pi / 2 + a, 0.0] for a in np.linspace(0.0, 0.6, 121)])
     c = hp6_scene.check(qs)
     assert not c.collision[0]
     first = int(np.argmax(c.collision))
@@ -307,7 +319,9 @@ def test_swept_bound_holds_for_the_hp6(hp6_scene):
     core = hp6_scene.core
     rng = np.random.default_rng(3)
     gun = Tool.glue_gun()
-    bodies = [(g["link"], load_mesh(g["mesh_path"], g["scale"])[0], g["origin"]) for g in robot.collision_geometry()]
+    bodies = [
+        (g["link"], load_mesh(g["mesh_path"], g["scale"])[0], g["origin"]) for g in robot.collision_geometry()
+    ]
     bodies.append(("glue_gun", load_mesh(gun.body_mesh, gun.scale)[0], gun.T_flange_tool))
     for _ in range(5):
         a = rng.uniform(-1.5, 1.5, 6)
@@ -320,3 +334,87 @@ def test_swept_bound_holds_for_the_hp6(hp6_scene):
             travelled = np.linalg.norm(np.diff(w, axis=0), axis=2).sum(axis=0).max()
             bound = core.swept_bound(core.scene.body_index(name), list(b - a))
             assert travelled <= bound + 1e-9, name
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.floats(-np.pi, np.pi), min_size=6, max_size=6),
+    st.lists(st.floats(-0.3, 0.3), min_size=3, max_size=3),
+    st.floats(0.0005, 0.05),
+)
+def test_check_agrees_with_exact_distance(angles, offset, margin):
+    """The broad phase and the threshold traversal never change the answer: a plain pair collides
+    exactly when the convex solver finds contact, a clearance pair fails exactly when the exact
+    distance is under its margin."""
+    a = trimesh.creation.box(extents=(0.3, 0.2, 0.1))
+    b = trimesh.creation.icosphere(subdivisions=1, radius=0.08)
+    Ta = pose(Rotation.from_euler("xyz", angles[:3]).as_matrix(), (0, 0, 0))
+    Tb = pose(Rotation.from_euler("xyz", angles[3:]).as_matrix(), offset)
+    shapes = (
+        _core.Shape.mesh(a.vertices, a.faces.astype(np.int32), "a"),
+        _core.Shape.mesh(b.vertices, b.faces.astype(np.int32), "b"),
+    )
+    plain = two_bodies(*shapes)
+    clear = two_bodies(*shapes)
+    clear.set_clearance(0, 1, margin)
+    poses = np.array([[Ta, Tb]])
+    exact = convex_distance(
+        trimesh.transform_points(a.vertices, Ta), trimesh.transform_points(b.vertices, Tb)
+    )
+    fcl_d = plain.distance(poses)["distance"][0]
+    if exact > 1e-6:
+        assert fcl_d == pytest.approx(exact, abs=1e-6)
+    collided = bool(plain.check(poses)["collision"][0])
+    if exact > 1e-6:
+        assert not collided
+    else:
+        # FCL meshes are surfaces: a contact is seen unless the sphere lies wholly inside the box.
+        inside = np.abs(trimesh.transform_points(trimesh.transform_points(b.vertices, Tb), np.linalg.inv(Ta)))
+        if not (inside < np.array([0.15, 0.1, 0.05]) - 1e-6).all(axis=1).all():
+            assert collided
+    if abs(exact - margin) > 1e-6:
+        c = clear.check(poses)
+        assert bool(c["collision"][0]) == (exact < margin)
+        if exact < margin:
+            assert c["clearance_violation"][0]
+            assert c["distance"][0] == pytest.approx(max(exact, 0.0), abs=1e-6)
+
+
+def test_clearance_of_the_gun_nozzle_over_a_curved_mesh_glass():
+    tool = Tool.glue_gun()
+    # A 200 x 200 mm curved glass patch (radius 1.5 m), 4 mm thick, ~20k triangles.
+    nu = 71
+    u = np.linspace(-0.1, 0.1, nu)
+    U, V = np.meshgrid(u, u, indexing="ij")
+    R = 1.5
+    Z = np.sqrt(R**2 - U**2) - R
+    top = np.c_[U.ravel(), V.ravel(), Z.ravel()]
+    vertices = np.vstack([top, top - [0, 0, 0.004]])
+    idx = np.arange(nu * nu).reshape(nu, nu)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    faces = np.vstack([np.c_[a, b, c], np.c_[a, c, d], np.c_[a, c, b] + nu * nu, np.c_[a, d, c] + nu * nu])
+    s = _core.CollisionScene()
+    f = s.add_frame("tool")
+    g = s.add_body("glass", 0, _core.Shape.mesh(vertices, faces.astype(np.int32), "glass"), np.eye(4))
+    n = s.add_body("nozzle", f, _core.Shape.mesh_file(str(tool.nozzle_mesh), [tool.scale] * 3), np.eye(4))
+    margin = 0.002
+    s.set_clearance(g, n, margin)
+    # Nozzle along the surface normal at x = 0.05, tip at heights h, tilted by 10 degrees about y.
+    x = 0.05
+    nrm = np.array([x, 0, np.sqrt(R**2 - x**2)]) / R
+    p = np.array([x, 0.0, np.sqrt(R**2 - x**2) - R])
+    tilt = Rotation.from_rotvec([0, np.radians(10), 0]).as_matrix()
+    z_axis = -nrm
+    x_axis = np.cross([0, 1, 0], z_axis)
+    R_tip = np.c_[x_axis / np.linalg.norm(x_axis), [0, 1, 0], z_axis] @ tilt
+    heights = np.linspace(0.0005, 0.006, 23)
+    T = []
+    for h in heights:
+        T_tip = pose(R_tip, p + h * nrm)
+        T.append([T_tip @ np.linalg.inv(tool.T_tool_tip)])
+    poses = np.array(T)
+    d = s.distance(poses, g, n)["distance"]
+    c = s.check(poses)
+    keep = np.abs(d - margin) > 1e-6
+    np.testing.assert_array_equal(c["collision"][keep], (d < margin)[keep])
+    assert c["collision"].any() and not c["collision"].all()

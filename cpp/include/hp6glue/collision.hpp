@@ -133,7 +133,7 @@ struct MotionResult {
   bool collision = false;
   std::size_t segment = 0;  ///< first colliding segment (waypoints segment, segment + 1)
   double fraction = std::numeric_limits<double>::quiet_NaN();  ///< of that segment, in [0, 1]
-  CheckResult contact;                                          ///< what collided there
+  CheckResult contact;                                         ///< what collided there
   std::size_t states_checked = 0;
 };
 
