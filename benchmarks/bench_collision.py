@@ -146,13 +146,16 @@ def solve_ik(scene: Scene, T_tip: np.ndarray) -> np.ndarray:
     return out
 
 
-def rate(fn, n_items: int, repeat: int = 3) -> float:
-    best = np.inf
+def rate(fn, n_items: int, repeat: int = 5) -> tuple[float, float, float]:
+    """Best of `repeat` runs: (items per CPU second, CPU seconds, wall seconds). The queries are
+    single-threaded, so CPU time is the time on one core without other users' load."""
+    cpu = wall = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return n_items / best, best
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return n_items / cpu, cpu, wall
 
 
 def main() -> None:
@@ -178,36 +181,41 @@ def main() -> None:
     lim = scene.robot.limits
     q_rand = rng.uniform(lim.lower, lim.upper, (20000, 6))
     q_rand = q_rand[~scene.check(q_rand).collision]
-    r_rand, _ = rate(lambda: scene.check(q_rand), len(q_rand))
-    print(f"checks/s, random clear configurations ({len(q_rand)}): {r_rand:,.0f}")
-    r_bead, _ = rate(lambda: scene.check(q_path), len(q_path))
+    r, _, w = rate(lambda: scene.check(q_rand), len(q_rand))
     print(
-        f"checks/s, bead-path configurations (nozzle {STANDOFF * 1e3:.0f} mm over the glass): {r_bead:,.0f}"
+        f"checks/s, random clear configurations ({len(q_rand)}): {r:,.0f} (wall clock {len(q_rand) / w:,.0f})"
+    )
+    r, _, w = rate(lambda: scene.check(q_path), len(q_path))
+    print(
+        f"checks/s, bead-path configurations (nozzle {STANDOFF * 1e3:.0f} mm over the glass): {r:,.0f} "
+        f"(wall clock {len(q_path) / w:,.0f})"
     )
     # Above the glass but clear of the clearance band: the approach height.
     q_above = q_path.copy()
     q_above[:, 1] -= 0.05
     q_above[:, 4] -= 0.05
-    r_above, _ = rate(lambda: scene.check(q_above), len(q_above))
-    print(f"checks/s, nozzle ~5 cm above the glass: {r_above:,.0f}")
+    r, _, w = rate(lambda: scene.check(q_above), len(q_above))
+    print(f"checks/s, nozzle ~5 cm above the glass: {r:,.0f} (wall clock {len(q_above) / w:,.0f})")
 
     # 2. Continuous check of the bead path at 1 mm.
     res = scene.check_motion(q_path, max_step=0.001)
-    _, t_motion = rate(lambda: scene.check_motion(q_path, max_step=0.001), 1)
+    _, t_motion, w = rate(lambda: scene.check_motion(q_path, max_step=0.001), 1)
     print(
-        f"bead path continuous check at 1 mm: {t_motion * 1e3:.1f} ms, {res.states_checked} states, "
-        f"collision={res.collision}"
+        f"bead path continuous check at 1 mm: {t_motion * 1e3:.1f} ms (wall clock {w * 1e3:.1f} ms), "
+        f"{res.states_checked} states, collision={res.collision}"
     )
     # Waypoint-only, for comparison.
-    _, t_way = rate(lambda: scene.check(q_path), 1)
+    _, t_way, _ = rate(lambda: scene.check(q_path), 1)
     print(f"bead path waypoint-only check: {t_way * 1e3:.1f} ms")
     d = scene.distance(q_path[::100], pair=("glue_gun_nozzle", "glass"))
     print(
         f"nozzle-glass distance along the bead (every 100th waypoint): min {d.distance.min() * 1e3:.3f} mm, "
         f"max {d.distance.max() * 1e3:.3f} mm"
     )
-    _, t_dist = rate(lambda: scene.distance(q_path[::10]), 1)
-    print(f"whole-scene minimum distance: {t_dist / len(q_path[::10]) * 1e6:.0f} us per configuration")
+    _, t_dist, _ = rate(lambda: scene.distance(q_path[::10]), 1, repeat=1)
+    print(
+        f"whole-scene minimum distance (bead path): {t_dist / len(q_path[::10]) * 1e6:.0f} us per configuration"
+    )
 
 
 if __name__ == "__main__":

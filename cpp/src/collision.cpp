@@ -20,6 +20,37 @@ using Geometry = std::shared_ptr<fcl::CollisionGeometryd>;
 
 std::pair<int, int> key(int a, int b) { return a < b ? std::make_pair(a, b) : std::make_pair(b, a); }
 
+// Hull-style meshes (robot link envelopes, tool cylinders) have long sliver triangles whose boxes
+// overlap each other's near every contact, so a query between two close links tests many leaf
+// pairs. Bisecting every edge longer than max(3 cm, diagonal / 100) leaves the surface unchanged and
+// halves the time of whole-robot checks (benchmarks/bench_collision.py, docs/collision.md).
+void split_long_triangles(const TriangleMesh& m, std::vector<fcl::Vector3d>& v, std::vector<fcl::Triangle>& out) {
+  const double max_edge = std::max(0.03, (m.max_corner() - m.min_corner()).norm() / 100.0);
+  std::vector<Eigen::Vector3i> todo(m.triangles.rbegin(), m.triangles.rend());
+  while (!todo.empty()) {
+    const Eigen::Vector3i f = todo.back();
+    todo.pop_back();
+    int longest = 0;
+    double len = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double l = (v[f[(k + 1) % 3]] - v[f[k]]).norm();
+      if (l > len) {
+        len = l;
+        longest = k;
+      }
+    }
+    if (len <= max_edge) {
+      out.emplace_back(f[0], f[1], f[2]);
+      continue;
+    }
+    const int a = f[longest], b = f[(longest + 1) % 3], c = f[(longest + 2) % 3];
+    v.push_back(0.5 * (v[a] + v[b]));
+    const int mid = static_cast<int>(v.size()) - 1;
+    todo.emplace_back(mid, b, c);  // same orientation as (a, b, c)
+    todo.emplace_back(a, mid, c);
+  }
+}
+
 Geometry make_geometry(const Shape& s) {
   switch (s.type) {
     case Shape::Type::Box:
@@ -33,7 +64,7 @@ Geometry make_geometry(const Shape& s) {
       std::vector<fcl::Vector3d> v(s.mesh->vertices.begin(), s.mesh->vertices.end());
       std::vector<fcl::Triangle> t;
       t.reserve(s.mesh->triangles.size());
-      for (const auto& f : s.mesh->triangles) t.emplace_back(f[0], f[1], f[2]);
+      split_long_triangles(*s.mesh, v, t);
       bvh->beginModel(static_cast<int>(t.size()), static_cast<int>(v.size()));
       bvh->addSubModel(v, t);
       bvh->endModel();
@@ -85,8 +116,6 @@ struct Obb {
   Eigen::Matrix3d R;
   Eigen::Vector3d h;
 };
-
-Obb world_obb(const Box3& local, const Eigen::Isometry3d& T) { return {T * local.c, T.linear(), local.h}; }
 
 // Separating-axis test (15 axes): false when some axis separates the boxes by more than `margin`,
 // which proves their contents are farther apart than `margin`.
@@ -194,7 +223,9 @@ struct CollisionScene::Impl {
     Eigen::Isometry3d T_frame_body;
     bool enabled = true;
     Geometry geometry;
-    Box3 local_box;
+    Box3 local_box;                // axis-aligned in the body frame (AABB broad phase, distance bounds)
+    Eigen::Isometry3d T_body_obb;  // tightest oriented box around the body (OBB broad phase)
+    Eigen::Vector3d obb_half;
     std::vector<Eigen::Vector3d> hull;
   };
   struct Pair {
@@ -324,6 +355,18 @@ int CollisionScene::add_body(const std::string& name, int frame, const Shape& sh
     hi = hi.cwiseMax(p);
   }
   b.local_box = {0.5 * (lo + hi), 0.5 * (hi - lo)};
+  b.T_body_obb = Eigen::Isometry3d::Identity();
+  b.T_body_obb.translation() = b.local_box.c;
+  b.obb_half = b.local_box.h;
+  if (const auto* bvh = dynamic_cast<const Bvh*>(b.geometry.get())) {
+    // FCL's root box is fitted to the mesh's principal axes: often tighter for slanted links.
+    const auto& root = bvh->getBV(0).bv.obb;
+    if (root.extent.prod() < b.obb_half.prod()) {
+      b.T_body_obb.linear() = root.axis;
+      b.T_body_obb.translation() = root.To;
+      b.obb_half = root.extent;
+    }
+  }
   impl_->bodies.push_back(std::move(b));
   impl_->rebuild();
   return static_cast<int>(impl_->bodies.size()) - 1;
@@ -421,7 +464,8 @@ CheckResult CollisionScene::check(const Eigen::Isometry3d* frame_poses) const {
   for (std::size_t i = 0; i < bodies.size(); ++i) {
     const auto& B = bodies[i];
     T[i] = B.frame == 0 ? B.T_frame_body : frame_poses[B.frame - 1] * B.T_frame_body;
-    obb[i] = world_obb(B.local_box, T[i]);
+    const Eigen::Isometry3d W = T[i] * B.T_body_obb;
+    obb[i] = {W.translation(), W.linear(), B.obb_half};
   }
   CheckResult out;
   for (const auto& p : impl_->pairs) {
