@@ -64,8 +64,7 @@ def build_scene() -> tuple[Scene, int]:
     scene.add_box("table", (0.9, 1.4, 0.4), translation(0.80, 0.0, 0.2))
     scene.add_box("fixture", (0.42, 0.76, 0.08), translation(0.75, 0.0, 0.44))
     v, t = make_glass()
-    scene.add_mesh("glass", (v, t))
-    scene.set_clearance("glue_gun_nozzle", "glass", CLEARANCE)
+    scene.add_work_piece("glass", (v, t), clearance=CLEARANCE)
     return scene, len(t)
 
 

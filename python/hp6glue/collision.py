@@ -35,6 +35,7 @@ from . import _core
 from .errors import InputError
 
 __all__ = [
+    "DEFAULT_NOZZLE_CLEARANCE",
     "CheckResult",
     "DistanceResult",
     "MotionResult",
@@ -45,6 +46,10 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+#: Default nozzle-to-work-piece clearance margin (m) used by :meth:`Scene.add_work_piece`: below the
+#: few-millimetre stand-off of a glue bead, above the 1 mm motion-check step. [U] a cell setting.
+DEFAULT_NOZZLE_CLEARANCE = 0.002
 
 
 def translation(x: float, y: float, z: float) -> Array:
@@ -343,6 +348,22 @@ class Scene:
         self.add_mesh(nozzle, tool.nozzle_mesh, tool.T_flange_tool, link=link, scale=tool.scale)
         self.tool = tool
         return body, nozzle
+
+    def add_work_piece(
+        self,
+        name: str,
+        mesh: Any,
+        pose: ArrayLike | None = None,
+        scale: float | ArrayLike = 1.0,
+        clearance: float = DEFAULT_NOZZLE_CLEARANCE,
+    ) -> int:
+        """Add the work piece (the glass) as a fixed mesh and check the tool's nozzle against it as a
+        clearance of ``clearance`` m (call :meth:`attach_tool` first)."""
+        if not hasattr(self, "tool"):
+            raise ValueError("add_work_piece: attach the tool first (its nozzle gets the clearance)")
+        index = self.add_mesh(name, mesh, pose, scale=scale)
+        self.set_clearance(f"{self.tool.name}_nozzle", name, clearance)
+        return index
 
     def set_body_pose(self, name: str, pose: ArrayLike) -> None:
         """Move a body on its frame (e.g. the glass on its fixture)."""

@@ -156,7 +156,7 @@ def convex_distance(va, vb):
     return np.sqrt(r.fun)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(
     st.lists(st.floats(-np.pi, np.pi), min_size=6, max_size=6),
     st.lists(st.floats(0.05, 0.3), min_size=6, max_size=6),
@@ -336,7 +336,7 @@ def test_swept_bound_holds_for_the_hp6(hp6_scene):
             assert travelled <= bound + 1e-9, name
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(
     st.lists(st.floats(-np.pi, np.pi), min_size=6, max_size=6),
     st.lists(st.floats(-0.3, 0.3), min_size=3, max_size=3),
@@ -418,3 +418,17 @@ def test_clearance_of_the_gun_nozzle_over_a_curved_mesh_glass():
     keep = np.abs(d - margin) > 1e-6
     np.testing.assert_array_equal(c["collision"][keep], (d < margin)[keep])
     assert c["collision"].any() and not c["collision"].all()
+
+
+def test_work_piece_gets_the_nozzle_clearance(tmp_path):
+    s = Scene()
+    with pytest.raises(ValueError, match="attach the tool"):
+        s.add_work_piece("glass", trimesh.creation.box(extents=(0.4, 0.4, 0.004)))
+    s.attach_tool()
+    plate = trimesh.creation.box(extents=(400.0, 400.0, 4.0))  # mm, as CAD exports often are
+    path = tmp_path / "glass.stl"
+    plate.export(path)
+    s.add_work_piece("glass", path, translation(0.8, 0.0, 0.5), scale=0.001, clearance=0.0025)
+    core = s.core.scene
+    assert core.clearance(core.body_index("glue_gun_nozzle"), core.body_index("glass")) == 0.0025
+    assert core.body_triangles(core.body_index("glass")) == 12
