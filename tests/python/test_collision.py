@@ -432,3 +432,30 @@ def test_work_piece_gets_the_nozzle_clearance(tmp_path):
     core = s.core.scene
     assert core.clearance(core.body_index("glue_gun_nozzle"), core.body_index("glass")) == 0.0025
     assert core.body_triangles(core.body_index("glass")) == 12
+
+
+def test_self_collision_gun_folded_onto_the_base():
+    """Folding the forearm down drives the gun into the robot's own base: reported as that pair,
+    confirmed by gun vertices entering the base envelope's convex hull (scipy, independent of FCL)."""
+    from scipy.spatial import Delaunay
+
+    s = Scene()
+    s.attach_tool()
+    robot = s.robot
+    qs = np.array([[0.0, 0.3, u, 0.0, 0.0, 0.0] for u in np.linspace(-1.2, -1.7, 501)])
+    c = s.check(qs)
+    i = int(np.argmax(c.collision))
+    assert c.collision[i] and i > 0
+    assert c.pair[i] == ("base_link", "glue_gun")
+    base = next(g for g in robot.collision_geometry() if g["link"] == "base_link")
+    hull = Delaunay(load_mesh(base["mesh_path"], base["scale"])[0])
+    gun = Tool.glue_gun()
+    v = load_mesh(gun.body_mesh, gun.scale)[0]
+
+    def gun_vertices_inside(q):
+        T = robot.fk(q) @ gun.T_flange_tool
+        return (hull.find_simplex(trimesh.transform_points(v, T)) >= 0).sum()
+
+    assert gun_vertices_inside(qs[i - 1]) == 0
+    assert s.distance(qs[i - 1], pair=("base_link", "glue_gun")).distance[0] > 0.0
+    assert gun_vertices_inside(qs[min(i + 20, len(qs) - 1)]) > 0  # 1 mrad of U past the first contact x 20
