@@ -315,7 +315,15 @@ void bind_collision(py::module_& m) {
             if (dq.size() != r.dof()) throw py::value_error("dq: expected one value per joint");
             return r.swept_bound(body, dq.data());
           },
-          py::arg("body"), py::arg("dq"))
+          py::arg("body"), py::arg("dq"), "bound (m) on any point's path for joint moves dq, any configuration")
+      .def(
+          "segment_swept_bound",
+          [](const RobotScene& r, int body, const std::vector<double>& q_a, const std::vector<double>& q_b) {
+            if (q_a.size() != r.dof() || q_b.size() != r.dof())
+              throw py::value_error("q_a, q_b: expected one value per joint");
+            return r.swept_bound(body, q_a.data(), q_b.data());
+          },
+          py::arg("body"), py::arg("q_a"), py::arg("q_b"), "bound (m) on any point's path along q_a -> q_b")
       .def(
           "check_motion",
           [](const RobotScene& r, const CArray& q, double max_step, bool first_only) {

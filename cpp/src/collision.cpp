@@ -547,6 +547,13 @@ std::vector<DistanceResult> CollisionScene::pair_distances(const Eigen::Isometry
   return out;
 }
 
+std::pair<Eigen::Vector3d, double> CollisionScene::bounding_sphere(int body) const {
+  impl_->check_body(body);
+  const auto& B = impl_->bodies[body];
+  const Eigen::Vector3d c = B.T_frame_body * B.local_box.c;
+  return {c, body_radius_about(body, c)};
+}
+
 double CollisionScene::body_radius_about(int body, const Eigen::Vector3d& p_frame) const {
   impl_->check_body(body);
   const auto& B = impl_->bodies[body];
@@ -572,6 +579,7 @@ RobotScene::RobotScene(ChainKinematics chain, const std::vector<double>& q_ref) 
   last_joint_.assign(L, -1);
   first_link_of_joint_.assign(J, -1);
   axis_point_.assign(J, Eigen::Vector3d::Zero());
+  axis_dir_.assign(J, Eigen::Vector3d::UnitZ());
   std::vector<Eigen::Vector3d> o_base(J);
   const double step = 0.3;
   for (std::size_t j = 0; j < J; ++j) {
@@ -598,6 +606,7 @@ RobotScene::RobotScene(ChainKinematics chain, const std::vector<double>& q_ref) 
     const Eigen::Vector3d o = p0 + A.completeOrthogonalDecomposition().solve(M.translation() - A * p0);
     o_base[j] = o;
     axis_point_[j] = P0[c].inverse() * o;
+    axis_dir_[j] = P0[c].linear().transpose() * Eigen::AngleAxisd(M.linear()).axis();
   }
   base_pose_ = P0;
   axis_gap_.assign(J, 0.0);
@@ -737,15 +746,58 @@ double RobotScene::swept_bound(int body, const double* dq) const {
   return s;
 }
 
+std::vector<RobotScene::SweepBody> RobotScene::sweep_bodies() const {
+  std::vector<SweepBody> out;
+  for (int b = 0; b < static_cast<int>(scene_.num_bodies()); ++b) {
+    const int f = scene_.body_frame(b);
+    if (f == 0 || last_joint_[f - 1] < 0) continue;
+    const auto [centre, radius] = scene_.bounding_sphere(b);
+    out.push_back({f - 1, centre, radius, radii(b)});
+  }
+  return out;
+}
+
+// While the joints move linearly, a point p of the body moves at most sum_j |dq_j| * max_t d_j(t),
+// d_j = distance of p from axis j. d_j(0) <= (distance of the bounding sphere's centre from axis j
+// at q_a) + radius; it changes only through the joints after j (rotation about axis j keeps it),
+// by at most their own swept bound sum_{i>j} |dq_i| r_i. Each term also stays below r_j.
+double RobotScene::segment_bound(const SweepBody& b, const std::vector<Eigen::Isometry3d>& P_a,
+                                 const double* dq) const {
+  const int J = last_joint_[b.link];
+  const Eigen::Vector3d c = P_a[b.link] * b.centre;
+  double total = 0.0, after = 0.0;
+  for (int j = J; j >= 0; --j) {
+    const Eigen::Isometry3d& L = P_a[first_link_of_joint_[j]];
+    const Eigen::Vector3d o = L * axis_point_[j];
+    const Eigen::Vector3d u = L.linear() * axis_dir_[j];
+    const double d0 = (c - o).cross(u).norm() + b.radius;
+    const double aj = std::abs(dq[j]);
+    total += aj * std::min(b.r[j], d0 + after);
+    after += aj * b.r[j];
+  }
+  return total;
+}
+
+double RobotScene::swept_bound(int body, const double* q_a, const double* q_b) const {
+  const int f = scene_.body_frame(body);
+  if (f == 0 || last_joint_[f - 1] < 0) return 0.0;
+  const auto [centre, radius] = scene_.bounding_sphere(body);
+  const SweepBody b{f - 1, centre, radius, radii(body)};
+  std::vector<Eigen::Isometry3d> P;
+  poses(q_a, P);
+  std::vector<double> dq(chain_.dof);
+  for (std::size_t j = 0; j < chain_.dof; ++j) dq[j] = q_b[j] - q_a[j];
+  return segment_bound(b, P, dq.data());
+}
+
 MotionResult RobotScene::check_motion(const double* q, std::size_t n, double max_step, bool first_only,
                                       std::vector<MotionResult>* per_segment) const {
   if (!(std::isfinite(max_step) && max_step > 0.0)) throw InvalidArgument("max_step must be finite and > 0");
   const std::size_t J = chain_.dof;
-  // r[b][j] for the moving bodies; the bound of a segment is the largest over bodies.
-  std::vector<std::vector<double>> r;
-  for (int b = 0; b < static_cast<int>(scene_.num_bodies()); ++b)
-    if (scene_.body_frame(b) != 0) r.push_back(radii(b));
-  std::vector<Eigen::Isometry3d> link;
+  // The bound of a segment is the largest over the moving bodies.
+  const std::vector<SweepBody> sweep = sweep_bodies();
+  std::vector<Eigen::Isometry3d> link, P_a;
+  std::vector<double> dq(J);
   std::vector<double> qs(J);
   MotionResult first;
   if (per_segment) per_segment->assign(n > 0 ? n - 1 : 0, MotionResult{});
@@ -770,12 +822,10 @@ MotionResult RobotScene::check_motion(const double* q, std::size_t n, double max
   for (std::size_t seg = 0; seg + 1 < n; ++seg) {
     const double* a = q + seg * J;
     const double* b = a + J;
+    for (std::size_t j = 0; j < J; ++j) dq[j] = b[j] - a[j];
+    poses(a, P_a);
     double bound = 0.0;
-    for (const auto& rb : r) {
-      double s = 0.0;
-      for (std::size_t j = 0; j < J; ++j) s += std::abs(b[j] - a[j]) * rb[j];
-      bound = std::max(bound, s);
-    }
+    for (const auto& sb : sweep) bound = std::max(bound, segment_bound(sb, P_a, dq.data()));
     const auto steps = static_cast<std::size_t>(std::max(1.0, std::ceil(bound / max_step)));
     MotionResult seg_result;
     seg_result.segment = seg;

@@ -282,7 +282,9 @@ TEST(RobotScene, SweptBoundCoversEveryPointsPath) {
     }
     for (const char* name : {"link2_body", "link3_body", "tool"}) {
       const int body = s.body_index(name);
-      const double bound = r.swept_bound(body, dq);
+      const double bound_any = r.swept_bound(body, dq);
+      const double bound = r.swept_bound(body, a, b);  // configuration-dependent, tighter
+      EXPECT_LE(bound, bound_any + 1e-12);
       // Path length of the body's farthest corners, by dense sampling (a lower bound of the truth).
       const Eigen::Vector3d h =
           s.body_shape(body).type == Shape::Type::Sphere

@@ -332,8 +332,10 @@ def test_swept_bound_holds_for_the_hp6(hp6_scene):
             link = robot.link_names.index(name) if name in robot.link_names else len(robot.link_names) - 1
             w = np.einsum("nij,vj->nvi", poses[:, link] @ origin, np.c_[v, np.ones(len(v))])[..., :3]
             travelled = np.linalg.norm(np.diff(w, axis=0), axis=2).sum(axis=0).max()
-            bound = core.swept_bound(core.scene.body_index(name), list(b - a))
+            body = core.scene.body_index(name)
+            bound = core.segment_swept_bound(body, list(a), list(b))
             assert travelled <= bound + 1e-9, name
+            assert bound <= core.swept_bound(body, list(b - a)) + 1e-12
 
 
 @settings(max_examples=20, deadline=None)

@@ -114,6 +114,8 @@ class CollisionScene {
   /// Largest distance of any point of the body from `p_frame` (a point in the body's frame's frame),
   /// for swept-volume bounds.
   double body_radius_about(int body, const Eigen::Vector3d& p_frame) const;
+  /// A sphere around the body: centre in its frame's coordinates and radius.
+  std::pair<Eigen::Vector3d, double> bounding_sphere(int body) const;
 
  private:
   struct Impl;
@@ -169,6 +171,9 @@ class RobotScene {
   /// absolute): sum_j |dq_j| * r_j(body), with r_j bounding the body's distance from joint j's axis
   /// in every configuration.
   double swept_bound(int body, const double* dq) const;
+  /// Tighter bound for the segment q_a -> q_b: for each joint j the smaller of r_j and the body's
+  /// actual distance from axis j at q_a (bounding sphere) plus how far the joints after j can move it.
+  double swept_bound(int body, const double* q_a, const double* q_b) const;
   /// Checks the joint-space straight segments between consecutive rows of q (n x dof) so that no
   /// point of any body moves more than `max_step` metres between two checked states. With
   /// `first_only` it stops at the first contact; otherwise per_segment (n - 1 entries, may be null)
@@ -183,11 +188,20 @@ class RobotScene {
   std::vector<int> last_joint_;               // per link: last joint moving it, -1 if fixed
   std::vector<int> first_link_of_joint_;      // per joint: first link it moves
   std::vector<Eigen::Vector3d> axis_point_;   // per joint: a point on its axis, in its first link's frame
+  std::vector<Eigen::Vector3d> axis_dir_;     // per joint: unit axis direction, in its first link's frame
   std::vector<double> axis_gap_;              // per joint j: |o_{j+1} - o_j| (constant)
   std::vector<Eigen::Isometry3d> base_pose_;  // link poses at q_ref (exact for links no joint moves)
   std::map<int, int> fixed_link_bodies_;      // body -> link, for bodies of unmoved links
 
   std::vector<double> radii(int body) const;  // r_j(body) per joint
+  struct SweepBody {
+    int link;                // index of the body's link
+    Eigen::Vector3d centre;  // bounding sphere in the link frame
+    double radius;
+    std::vector<double> r;  // r_j
+  };
+  std::vector<SweepBody> sweep_bodies() const;
+  double segment_bound(const SweepBody& b, const std::vector<Eigen::Isometry3d>& P_a, const double* dq) const;
   void poses(const double* q, std::vector<Eigen::Isometry3d>& link) const;
 };
 
