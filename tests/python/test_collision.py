@@ -3,6 +3,8 @@ distances, the HP6 against a table, thin obstacles between waypoints, the glue-g
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import trimesh
@@ -95,7 +97,7 @@ def test_bad_mesh_files_fail_naming_the_file(tmp_path, name, content, what):
     assert str(path) in str(err.value)
     assert what in str(err.value)
     scene = Scene()
-    with pytest.raises(InputError, match=name):
+    with pytest.raises(InputError, match=re.escape(name)):
         scene.add_mesh("glass", path)
 
 
@@ -461,3 +463,53 @@ def test_self_collision_gun_folded_onto_the_base():
     assert gun_vertices_inside(qs[i - 1]) == 0
     assert s.distance(qs[i - 1], pair=("base_link", "glue_gun")).distance[0] > 0.0
     assert gun_vertices_inside(qs[min(i + 20, len(qs) - 1)]) > 0  # 1 mrad of U past the first contact x 20
+
+
+def test_bundled_glue_gun_matches_its_script_and_tip(tmp_path):
+    import runpy
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "tools/make_glue_gun.py"
+    runpy.run_path(str(script))["main"](["make_glue_gun", str(tmp_path)])
+    tool = Tool.glue_gun()
+    fresh = Tool.from_toml(tmp_path / "glue_gun.toml")
+    np.testing.assert_allclose(fresh.T_flange_tip, tool.T_flange_tip)
+    for a, b in ((tool.body_mesh, fresh.body_mesh), (tool.nozzle_mesh, fresh.nozzle_mesh)):
+        va, ta = load_mesh(a, tool.scale)
+        vb, tb = load_mesh(b, fresh.scale)
+        np.testing.assert_allclose(va, vb, atol=1e-9)
+        np.testing.assert_array_equal(ta, tb)
+    # The TCP is the centre of the nozzle's end face; the nozzle is a closed cone along tool z.
+    v, t = load_mesh(tool.nozzle_mesh, tool.scale)
+    tip = tool.T_tool_tip[:3, 3]
+    end = v[np.isclose(v[:, 2], v[:, 2].max())]
+    np.testing.assert_allclose(end.mean(axis=0), tip, atol=1e-9)
+    assert trimesh.Trimesh(v, t).is_watertight
+    body, _ = load_mesh(tool.body_mesh, tool.scale)
+    assert body[:, 2].max() <= v[:, 2].min() + 1e-9  # the nozzle starts where the front cap ends
+
+
+def test_tool_file_errors_name_the_file(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        Tool.from_toml(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mesh]\nbody = 'b.stl'\n")
+    with pytest.raises(InputError, match=r"bad\.toml"):
+        Tool.from_toml(bad)
+    bad.write_text("[mesh]\nbody = 'b.stl'\nnozzle = 'n.stl'\n[tip]\nxyz_mm = [1, 2]\n")
+    with pytest.raises(InputError, match="tip"):
+        Tool.from_toml(bad)
+
+
+def test_query_arguments_are_checked():
+    s = Scene()
+    with pytest.raises(ValueError, match="q"):
+        s.check(np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="not finite"):
+        s.check(np.array([[0, 0, np.nan, 0, 0, 0]]))
+    with pytest.raises(ValueError, match="max_step"):
+        s.check_motion(np.zeros((2, 6)), max_step=0.0)
+    with pytest.raises(ValueError, match="unknown body"):
+        s.distance(np.zeros(6), pair=("link_2_l", "nothing"))
+    single = s.check_motion(np.zeros((1, 6)))
+    assert not single.collision and single.states_checked == 1
