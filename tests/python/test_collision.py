@@ -513,3 +513,15 @@ def test_query_arguments_are_checked():
         s.distance(np.zeros(6), pair=("link_2_l", "nothing"))
     single = s.check_motion(np.zeros((1, 6)))
     assert not single.collision and single.states_checked == 1
+
+
+def test_queries_run_concurrently_with_the_gil_released(hp6_scene):
+    from concurrent.futures import ThreadPoolExecutor
+
+    lim = hp6_scene.robot.limits
+    q = np.random.default_rng(5).uniform(lim.lower, lim.upper, (4000, 6))
+    serial = hp6_scene.check(q)
+    with ThreadPoolExecutor(4) as pool:
+        parts = list(pool.map(hp6_scene.check, np.array_split(q, 8)))
+    np.testing.assert_array_equal(np.concatenate([p.collision for p in parts]), serial.collision)
+    assert [pair for p in parts for pair in p.pair] == serial.pair
