@@ -31,6 +31,7 @@ __all__ = [
     "Robot",
     "BeadPath",
     "read_bead_path",
+    "Scene",
 ]
 
 # Public names provided by submodules, resolved lazily (PEP 562).
@@ -40,6 +41,7 @@ _LAZY = {
     "Demonstration": ("hp6glue.capture", "Demonstration"),
     "BeadPath": ("hp6glue.cad", "BeadPath"),
     "read_bead_path": ("hp6glue.cad", "read_bead_path"),
+    "Scene": ("hp6glue.collision", "Scene"),
 }
 
 
