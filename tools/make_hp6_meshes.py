@@ -58,7 +58,9 @@ def capsule(axis: str, a: float, b: float, radius: float, at=(0.0, 0.0, 0.0)) ->
 
 def box(lo, hi) -> trimesh.Trimesh:
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2))
+    return trimesh.creation.box(
+        extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2)
+    )
 
 
 def hull(*parts: trimesh.Trimesh) -> trimesh.Trimesh:

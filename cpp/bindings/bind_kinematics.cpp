@@ -8,10 +8,9 @@
 #include <cmath>
 #include <optional>
 
-#include "hp6glue/transform.hpp"
-
 #include "hp6glue/kinematics.hpp"
 #include "hp6glue/robot_model.hpp"
+#include "hp6glue/transform.hpp"
 #include "numpy_util.hpp"
 
 namespace py = pybind11;
@@ -33,6 +32,7 @@ std::size_t check_q(const RobotModel& m, const CArray& q, const char* name = "q"
 }
 
 using U8Array = py::array_t<std::uint8_t>;
+static_assert(sizeof(bool) == 1, "numpy bool arrays are written as bytes");
 
 const double* pose_or_null(const std::optional<CArray>& tool, Eigen::Matrix<double, 4, 4, Eigen::RowMajor>& buf) {
   if (!tool) return nullptr;
@@ -72,10 +72,14 @@ hp6glue::RconfConvention convention(const std::string& flip_rule, bool invert_fl
 
 const char* geometry_type(hp6glue::CollisionGeometry::Type t) {
   switch (t) {
-    case hp6glue::CollisionGeometry::Type::Mesh: return "mesh";
-    case hp6glue::CollisionGeometry::Type::Box: return "box";
-    case hp6glue::CollisionGeometry::Type::Cylinder: return "cylinder";
-    case hp6glue::CollisionGeometry::Type::Sphere: return "sphere";
+    case hp6glue::CollisionGeometry::Type::Mesh:
+      return "mesh";
+    case hp6glue::CollisionGeometry::Type::Box:
+      return "box";
+    case hp6glue::CollisionGeometry::Type::Cylinder:
+      return "cylinder";
+    case hp6glue::CollisionGeometry::Type::Sphere:
+      return "sphere";
   }
   return "?";
 }
@@ -220,13 +224,14 @@ void bind_kinematics(py::module_& m) {
         const double* pt = pose_or_null(tool, tbuf);
         const auto K = static_cast<py::ssize_t>(ik_slots(r, turns).size());
         const auto N = static_cast<py::ssize_t>(n);
-        CArray q = empty({N, K, 6}), margin = empty({N, K}), ws = empty({N, K}), ss = empty({N, K}),
-               es = empty({N, K});
-        U8Array exists({N, K}), valid({N, K}), solver({N, K}), status({N});
+        CArray q = empty({N, K, 6}), margin = empty({N, K}), ws = empty({N, K}), ss = empty({N, K}), es = empty({N, K});
+        py::array_t<bool> exists({N, K}), valid({N, K});
+        U8Array solver({N, K}), status({N});
         IkOutput out;
         out.q = q.mutable_data();
-        out.exists = exists.mutable_data();
-        out.valid = valid.mutable_data();
+        // numpy bools are one byte holding 0 or 1: the core writes them directly (no conversion copy).
+        out.exists = reinterpret_cast<std::uint8_t*>(exists.mutable_data());
+        out.valid = reinterpret_cast<std::uint8_t*>(valid.mutable_data());
         out.limit_margin = margin.mutable_data();
         out.wrist_sing = ws.mutable_data();
         out.shoulder_sing = ss.mutable_data();
@@ -296,7 +301,8 @@ void bind_kinematics(py::module_& m) {
          bool invert_front, double turn_threshold, bool turn_signed) {
         const std::size_t n = batch_size(q, {6}, "q");
         const ArmGeometry g = geometry_or_throw(r, true);
-        const RconfConvention c = convention(flip_rule, invert_flip, invert_elbow, invert_front, turn_threshold, turn_signed);
+        const RconfConvention c =
+            convention(flip_rule, invert_flip, invert_elbow, invert_front, turn_threshold, turn_signed);
         py::array_t<std::int8_t> out({static_cast<py::ssize_t>(n), py::ssize_t{6}});
         const double* pq = q.data();
         std::int8_t* po = out.mutable_data();

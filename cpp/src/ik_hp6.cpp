@@ -40,12 +40,11 @@ std::vector<IkSlot> ik_slots(const RobotModel& model, bool turns) {
 }
 
 int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6], bool exists[8], double sing[8][3]) {
-  const Eigen::Matrix3d R06 = T.linear() * g.tip_zero.linear().transpose();
-  const Eigen::Vector3d c = T.translation() - R06 * (g.tip_zero.translation() - g.wrist_zero);
-  const double A2 = g.upper_arm.norm(), L = g.forearm.norm();
-  const double alpha_u = std::atan2(g.upper_arm.x(), g.upper_arm.y());
-  const double psi = std::atan2(g.forearm.y(), g.forearm.x());
-  const double rho = std::hypot(c.x(), c.y());
+  const Eigen::Matrix3d R06 = T.linear() * g.tip_rot_t;
+  const Eigen::Vector3d c = T.translation() - R06 * g.tip_from_wrist;
+  const double A2 = g.upper_len, L = g.fore_len, alpha_u = g.alpha_u, psi = g.psi;
+  const double rho = std::sqrt(c.x() * c.x() + c.y() * c.y());
+  const double cpsi = g.cos_psi, spsi = g.sin_psi;
   double c1 = 1, s1 = 0;
   if (rho > kSingularEps) {
     c1 = c.x() / rho;
@@ -81,17 +80,21 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
       const double sg = s, cg = el ? -cg_abs : cg_abs;
       const double gamma = el ? M_PI - g1 : g1;
       const double A = A2 + L * sg, B = L * cg;
-      const double t2p = std::atan2(A * x - B * z, B * x + A * z);
+      const double ys = A * x - B * z, xs = B * x + A * z;
+      const double t2p = std::atan2(ys, xs);
       const double t2 = t2p - alpha_u;
       const double t3 = psi + alpha_u - gamma;
-      const double phi = t2 + t3;
-      const double cp = std::cos(phi), sp = std::sin(phi);
+      // cos / sin of phi = t2 + t3 = t2p - gamma + psi, without trigonometric calls.
+      const double nrm = std::sqrt(xs * xs + ys * ys);
+      const double c2p = nrm > 0 ? xs / nrm : 1.0, s2p = nrm > 0 ? ys / nrm : 0.0;
+      const double cb = c2p * cg + s2p * sg, sbeta = s2p * cg - c2p * sg;
+      const double cp = cb * cpsi - sbeta * spsi, sp = sbeta * cpsi + cb * spsi;
       // M = Ry(phi)^T P
       Eigen::Matrix3d M;
       M.row(0) = cp * P.row(0) - sp * P.row(2);
       M.row(1) = P.row(1);
       M.row(2) = sp * P.row(0) + cp * P.row(2);
-      const double sb = std::hypot(M(1, 0), M(2, 0));
+      const double sb = std::sqrt(M(1, 0) * M(1, 0) + M(2, 0) * M(2, 0));
       double a, bb, cc;
       if (sb > kSingularEps) {
         bb = std::atan2(sb, M(0, 0));
@@ -159,8 +162,7 @@ void ik_closed_form(const RobotModel& model, const ArmGeometry& g, const double*
         if (out.wrist_sing) out.wrist_sing[slot] = sing[b][0];
         if (out.shoulder_sing) out.shoulder_sing[slot] = sing[b][1];
         if (out.elbow_sing) out.elbow_sing[slot] = sing[b][2];
-        if (out.solver)
-          out.solver[slot] = static_cast<std::uint8_t>(ex[b] ? IkSolver::ClosedForm : IkSolver::None);
+        if (out.solver) out.solver[slot] = static_cast<std::uint8_t>(ex[b] ? IkSolver::ClosedForm : IkSolver::None);
       }
     }
     if (out.status)

@@ -2,6 +2,7 @@
 // is in ik_hp6.cpp, path IK in path_ik.cpp, pulses in pulses.cpp.
 #include "hp6glue/kinematics.hpp"
 
+#include <Eigen/Dense>
 #include <cmath>
 #include <kdl/chainfksolverpos_recursive.hpp>
 #include <kdl/chainiksolverpos_lma.hpp>
@@ -10,7 +11,6 @@
 #include <kdl/chainjnttojacsolver.hpp>
 #include <kdl/jacobian.hpp>
 #include <kdl/jntarray.hpp>
-#include <Eigen/Dense>
 #include <limits>
 
 #include "hp6glue/error.hpp"
@@ -70,8 +70,8 @@ std::optional<ArmGeometry> detect_arm_geometry(const RobotModel& m, double max_d
   }
   const Eigen::Vector3d X = Eigen::Vector3d::UnitX(), Y = Eigen::Vector3d::UnitY(), Z = Eigen::Vector3d::UnitZ();
   const Eigen::Vector3d canon[6] = {Z, Y, Y, X, Y, X};
-  const char* names[6] = {"1 (S) about z", "2 (L) about y", "3 (U) about y", "4 (R) about x", "5 (B) about y",
-                          "6 (T) about x"};
+  const char* names[6] = {"1 (S) about z", "2 (L) about y", "3 (U) about y",
+                          "4 (R) about x", "5 (B) about y", "6 (T) about x"};
   ArmGeometry g;
   double dev = 0;
   for (int i = 0; i < 6; ++i) {
@@ -81,9 +81,9 @@ std::optional<ArmGeometry> detect_arm_geometry(const RobotModel& m, double max_d
     dev = std::max(dev, (axis[i] - g.sign[i] * canon[i]).norm());
   }
   dev = std::max({dev, std::abs(org[0].x()), std::abs(org[0].y())});  // S axis through the base origin
-  const Eigen::Vector3d w(org[4].x(), org[3].y(), org[3].z());         // R axis meets the B axis
-  dev = std::max({dev, std::abs(org[4].z() - w.z()), std::abs(org[5].y() - w.y()), std::abs(org[5].z() - w.z()),
-                  std::abs(w.y())});
+  const Eigen::Vector3d w(org[4].x(), org[3].y(), org[3].z());        // R axis meets the B axis
+  dev = std::max(
+      {dev, std::abs(org[4].z() - w.z()), std::abs(org[5].y() - w.y()), std::abs(org[5].z() - w.z()), std::abs(w.y())});
   if (dev > max_deviation)
     return fail("the joint axes depart from the spherical-wrist layout by " + std::to_string(dev));
   g.shoulder = {org[1].x(), org[1].z()};
@@ -93,7 +93,19 @@ std::optional<ArmGeometry> detect_arm_geometry(const RobotModel& m, double max_d
   g.tip_zero = m.fk(q0);
   g.deviation = dev;
   if (g.upper_arm.norm() < 1e-9 || g.forearm.norm() < 1e-9) return fail("zero-length arm link");
+  g.update_derived();
   return g;
+}
+
+void ArmGeometry::update_derived() {
+  upper_len = upper_arm.norm();
+  fore_len = forearm.norm();
+  alpha_u = std::atan2(upper_arm.x(), upper_arm.y());
+  psi = std::atan2(forearm.y(), forearm.x());
+  cos_psi = std::cos(psi);
+  sin_psi = std::sin(psi);
+  tip_rot_t = tip_zero.linear().transpose();
+  tip_from_wrist = tip_zero.translation() - wrist_zero;
 }
 
 Eigen::Isometry3d arm_fk(const ArmGeometry& g, const double* q) {
@@ -117,9 +129,8 @@ Eigen::Isometry3d arm_fk(const ArmGeometry& g, const double* q) {
 
 // ---- numeric IK ----------------------------------------------------------------------------------
 
-void ik_numeric(const RobotModel& model, const double* T, std::size_t n, const double* T_tip_tool,
-                const double* seeds, const NumericIkOptions& opt, double* q_out, std::uint8_t* converged,
-                std::uint8_t* in_limits) {
+void ik_numeric(const RobotModel& model, const double* T, std::size_t n, const double* T_tip_tool, const double* seeds,
+                const NumericIkOptions& opt, double* q_out, std::uint8_t* converged, std::uint8_t* in_limits) {
   const KDL::Chain& chain = model.kdl().chain;
   const unsigned dof = static_cast<unsigned>(model.dof());
   const auto& lim = model.limits();
@@ -164,8 +175,8 @@ void ik_numeric(const RobotModel& model, const double* T, std::size_t n, const d
     for (unsigned i = 0; i < dof; ++i) finite = finite && std::isfinite(sol(i));
     if (finite) {
       error_of(sol, e);
-      for (int it = 0; it < 8 && e.norm() < 1e-3 && (e.head<3>().norm() >= 0.1 * opt.tolerance ||
-                                                       e.tail<3>().norm() >= 0.1 * opt.tolerance);
+      for (int it = 0; it < 8 && e.norm() < 1e-3 &&
+                       (e.head<3>().norm() >= 0.1 * opt.tolerance || e.tail<3>().norm() >= 0.1 * opt.tolerance);
            ++it) {
         jac.JntToJac(sol, J);
         const Eigen::VectorXd dq = J.data.completeOrthogonalDecomposition().solve(e);
@@ -186,8 +197,7 @@ void ik_numeric(const RobotModel& model, const double* T, std::size_t n, const d
 // ---- RCONF ---------------------------------------------------------------------------------------
 
 void rconf_batch(const ArmGeometry& g, const RconfConvention& c, const double* q, std::size_t n, std::int8_t* out) {
-  const double psi = std::atan2(g.forearm.y(), g.forearm.x());
-  const double alpha_u = std::atan2(g.upper_arm.x(), g.upper_arm.y());
+  const double psi = g.psi, alpha_u = g.alpha_u;
   auto turn = [&](double a) -> std::int8_t { return (c.turn_signed ? a : std::abs(a)) >= c.turn_threshold - 1e-12; };
   for (std::size_t k = 0; k < n; ++k) {
     const double* qk = q + 6 * k;

@@ -8,6 +8,10 @@ namespace hp6glue::detail {
 
 /// Angle wrapped to (-pi, pi].
 inline double wrap_pi(double a) {
+  // Fast paths: IK angles are atan2 results plus at most one half turn (std::remainder costs ~14 ns).
+  if (a > -M_PI && a <= M_PI) return a;
+  if (a > M_PI && a <= 3 * M_PI) return a - 2 * M_PI;
+  if (a <= -M_PI && a > -3 * M_PI) return a + 2 * M_PI;
   double w = std::remainder(a, 2 * M_PI);
   if (w <= -M_PI) w += 2 * M_PI;
   return w;

@@ -26,20 +26,25 @@ struct Entry {
 };
 
 const char* branch_name(int b) {
-  static const char* names[8] = {"front/upper/wrist+", "front/upper/wrist-", "front/lower/wrist+",
-                                 "front/lower/wrist-", "rear/upper/wrist+",  "rear/upper/wrist-",
-                                 "rear/lower/wrist+",  "rear/lower/wrist-"};
+  static const char* names[8] = {"front/upper/wrist+", "front/upper/wrist-", "front/lower/wrist+", "front/lower/wrist-",
+                                 "rear/upper/wrist+",  "rear/upper/wrist-",  "rear/lower/wrist+",  "rear/lower/wrist-"};
   return b >= 0 && b < 8 ? names[b] : "none";
 }
 
 const char* reason_text(PathStatus s) {
   switch (s) {
-    case PathStatus::Ok: return "ok";
-    case PathStatus::Unreachable: return "unreachable (no branch reaches the pose at any allowed spin)";
-    case PathStatus::JointLimit: return "outside the joint limits (no branch inside them)";
-    case PathStatus::Singularity: return "singularity";
-    case PathStatus::ConfigurationChange: return "forced configuration change";
-    case PathStatus::JointStep: return "joint step above the limit";
+    case PathStatus::Ok:
+      return "ok";
+    case PathStatus::Unreachable:
+      return "unreachable (no branch reaches the pose at any allowed spin)";
+    case PathStatus::JointLimit:
+      return "outside the joint limits (no branch inside them)";
+    case PathStatus::Singularity:
+      return "singularity";
+    case PathStatus::ConfigurationChange:
+      return "forced configuration change";
+    case PathStatus::JointStep:
+      return "joint step above the limit";
   }
   return "?";
 }
@@ -109,8 +114,8 @@ class PathSolver {
     std::array<double, 6> q;
   };
   struct Cand {
-    bool ok = false, exists = false, in_limits = false, alt_in_limits = false, singular = false,
-         near_singular = false, step_ok = false, alt_step_ok = false;
+    bool ok = false, exists = false, in_limits = false, alt_in_limits = false, singular = false, near_singular = false,
+         step_ok = false, alt_step_ok = false;
     double step = std::numeric_limits<double>::infinity(), alt_step = std::numeric_limits<double>::infinity();
     std::array<double, 6> q{}, alt{};
   };
@@ -242,8 +247,8 @@ class PathSolver {
         inl = inl || (c.exists && c.alt_in_limits);
         regular = regular || (c.exists && c.alt_in_limits && !c.singular);
       }
-    return !exists ? PathStatus::Unreachable
-           : !inl  ? PathStatus::JointLimit
+    return !exists   ? PathStatus::Unreachable
+           : !inl    ? PathStatus::JointLimit
            : regular ? PathStatus::ConfigurationChange  // only branches other than the requested start
                      : PathStatus::Singularity;
   }

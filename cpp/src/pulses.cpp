@@ -87,7 +87,8 @@ PulseConfig pulse_config_from_rc1g(const std::string& text, std::size_t axes, co
     for (long idx : {num_i, den_i})
       if (!values.count(idx)) throw InputError(source + ": RC1G(" + std::to_string(idx) + ") not found");
     if (values[den_i] == 0) throw InputError(source + ": RC1G(" + std::to_string(den_i) + ") is 0");
-    c.pulses_per_deg.push_back(4096.0 * static_cast<double>(values[num_i]) / static_cast<double>(values[den_i]) / 360.0);
+    c.pulses_per_deg.push_back(4096.0 * static_cast<double>(values[num_i]) / static_cast<double>(values[den_i]) /
+                               360.0);
     c.zero_pulse.push_back(0.0);
   }
   return c;

@@ -24,7 +24,8 @@ namespace {
 
 Eigen::Isometry3d to_eigen(const urdf::Pose& p) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z).normalized().toRotationMatrix();
+  T.linear() =
+      Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z).normalized().toRotationMatrix();
   T.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
   return T;
 }
@@ -106,8 +107,10 @@ RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::strin
   const std::string src = "<urdf string>";
   urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
   if (!model) throw InputError(src + ": not a valid URDF (urdfdom could not parse it)");
-  if (!model->getLink(base)) throw InputError(src + ": base link '" + base + "' is not in robot '" + model->getName() + "'");
-  if (!model->getLink(tip)) throw InputError(src + ": tip link '" + tip + "' is not in robot '" + model->getName() + "'");
+  if (!model->getLink(base))
+    throw InputError(src + ": base link '" + base + "' is not in robot '" + model->getName() + "'");
+  if (!model->getLink(tip))
+    throw InputError(src + ": tip link '" + tip + "' is not in robot '" + model->getName() + "'");
 
   // Walk up from the tip; the base must be met.
   std::vector<urdf::LinkConstSharedPtr> up;
@@ -134,10 +137,18 @@ RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::strin
     j.origin = to_eigen(uj->parent_to_joint_origin_transform);
     if (uj->mimic) throw InputError(src + ": joint '" + uj->name + "' is a mimic joint: not a plain serial chain");
     switch (uj->type) {
-      case urdf::Joint::FIXED: j.type = ChainJoint::Type::Fixed; break;
-      case urdf::Joint::REVOLUTE: j.type = ChainJoint::Type::Revolute; break;
-      case urdf::Joint::CONTINUOUS: j.type = ChainJoint::Type::Continuous; break;
-      case urdf::Joint::PRISMATIC: j.type = ChainJoint::Type::Prismatic; break;
+      case urdf::Joint::FIXED:
+        j.type = ChainJoint::Type::Fixed;
+        break;
+      case urdf::Joint::REVOLUTE:
+        j.type = ChainJoint::Type::Revolute;
+        break;
+      case urdf::Joint::CONTINUOUS:
+        j.type = ChainJoint::Type::Continuous;
+        break;
+      case urdf::Joint::PRISMATIC:
+        j.type = ChainJoint::Type::Prismatic;
+        break;
       default:
         throw InputError(src + ": joint '" + uj->name + "' is floating or planar: not a serial chain of 1-DOF joints");
     }
@@ -163,7 +174,8 @@ RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::strin
       m.limits_.push_back(lim);
       const KDL::Frame F = to_kdl(j.origin);
       const KDL::Vector a = F.M * KDL::Vector(j.axis.x(), j.axis.y(), j.axis.z());
-      kj = KDL::Joint(uj->name, F.p, a, j.type == ChainJoint::Type::Prismatic ? KDL::Joint::TransAxis : KDL::Joint::RotAxis);
+      kj = KDL::Joint(uj->name, F.p, a,
+                      j.type == ChainJoint::Type::Prismatic ? KDL::Joint::TransAxis : KDL::Joint::RotAxis);
     }
     kdl->chain.addSegment(KDL::Segment(up[i]->name, kj, to_kdl(j.origin)));
     m.chain_joints_.push_back(j);
@@ -231,7 +243,8 @@ RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::strin
 
 void RobotModel::set_limits(const std::vector<JointLimits>& limits) {
   if (limits.size() != dof())
-    throw InvalidArgument("set_limits: expected " + std::to_string(dof()) + " joints, got " + std::to_string(limits.size()));
+    throw InvalidArgument("set_limits: expected " + std::to_string(dof()) + " joints, got " +
+                          std::to_string(limits.size()));
   for (std::size_t i = 0; i < limits.size(); ++i) {
     const auto& l = limits[i];
     if (std::isnan(l.lower) || std::isnan(l.upper) || !(l.lower <= l.upper))

@@ -290,7 +290,9 @@ class Pulses:
         """pulses (N, dof) or (dof,) -> rad."""
         p = np.ascontiguousarray(pulses, dtype=np.int64)
         single = p.ndim == 1
-        q = _core.kin_pulses_to_joints(p.reshape(1, -1) if single else p, list(self.pulses_per_deg), list(self.zero_pulse))
+        q = _core.kin_pulses_to_joints(
+            p.reshape(1, -1) if single else p, list(self.pulses_per_deg), list(self.zero_pulse)
+        )
         return q[0] if single else q
 
 
@@ -426,7 +428,7 @@ class Robot:
     # ---- inverse kinematics ---------------------------------------------------------------------
     @property
     def closed_form(self) -> str:
-        """"exact" (closed-form IK reproduces the URDF), "approximate" (a calibrated URDF close to the
+        """ "exact" (closed-form IK reproduces the URDF), "approximate" (a calibrated URDF close to the
         layout: closed form seeds the numeric solver) or "none"."""
         g, _ = _core.kin_arm_geometry(self._model)
         return "none" if g is None else ("exact" if g["exact"] else "approximate")
@@ -484,8 +486,8 @@ class Robot:
     def _solutions(self, d: dict, turns: bool) -> IkSolutions:
         return IkSolutions(
             q=d["q"],
-            valid=d["valid"].astype(bool),
-            exists=d["exists"].astype(bool),
+            valid=d["valid"],
+            exists=d["exists"],
             limit_margin=d["limit_margin"],
             wrist_singularity=d["wrist_singularity"],
             shoulder_singularity=d["shoulder_singularity"],
@@ -499,7 +501,7 @@ class Robot:
 
     def _refine(self, s: IkSolutions, T: Array, tool: Array | None, solver: str) -> None:
         """Replace every existing closed-form solution by the KDL solution seeded from it (in place)."""
-        N, K = s.valid.shape
+        K = s.valid.shape[1]
         idx = np.flatnonzero(s.exists.reshape(-1))
         seeds = s.q.reshape(-1, 6)[idx]
         res = _core.kin_ik_numeric(self._model, np.ascontiguousarray(T[idx // K]), seeds, tool, solver)
@@ -578,7 +580,9 @@ class Robot:
         f = _core.kin_rconf(self._model, qb, **self.rconf_convention.kwargs())
         return f[0] if single else f
 
-    def ik_rconf(self, T: ArrayLike, flags: ArrayLike, tool: ArrayLike | None = None) -> tuple[Array, NDArray[np.bool_]]:
+    def ik_rconf(
+        self, T: ArrayLike, flags: ArrayLike, tool: ArrayLike | None = None
+    ) -> tuple[Array, NDArray[np.bool_]]:
         """The solution with the given RCONF flags per pose (the reverse of :meth:`rconf`).
 
         Returns ``(q (N, 6), found (N,))``; see :meth:`IkSolutions.select_rconf`.

@@ -110,7 +110,8 @@ TEST(RobotModel, ResolvesPackageUrisAndPrimitives) {
       <origin xyz="0 0 0.5"/><geometry><mesh filename="package://motoman_hp6/meshes/link_2_l.stl" scale="2 2 2"/>
       </geometry></collision><collision><geometry><cylinder radius="0.1" length="0.3"/></geometry></collision></link>
       <joint name="j" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint></robot>)";
-  const RobotModel m = RobotModel::from_urdf_string(xml, "a", "b", std::string(HP6GLUE_DATA_DIR) + "/robots/motoman_hp6");
+  const RobotModel m =
+      RobotModel::from_urdf_string(xml, "a", "b", std::string(HP6GLUE_DATA_DIR) + "/robots/motoman_hp6");
   ASSERT_EQ(m.collision_geometry().size(), 2u);
   EXPECT_NE(m.collision_geometry()[0].mesh_path.find("meshes/link_2_l.stl"), std::string::npos);
   EXPECT_DOUBLE_EQ(m.collision_geometry()[0].scale.x(), 2.0);
@@ -139,7 +140,8 @@ std::vector<double> random_q(const RobotModel& m, int n, unsigned seed) {
   std::mt19937_64 rng(seed);
   std::vector<double> q(6 * n);
   for (int k = 0; k < n; ++k)
-    for (int i = 0; i < 6; ++i) q[6 * k + i] = std::uniform_real_distribution<double>(m.limits()[i].lower, m.limits()[i].upper)(rng);
+    for (int i = 0; i < 6; ++i)
+      q[6 * k + i] = std::uniform_real_distribution<double>(m.limits()[i].lower, m.limits()[i].upper)(rng);
   return q;
 }
 }  // namespace
@@ -186,7 +188,9 @@ TEST(Kinematics, ClosedFormRoundTrip) {
       if (!ex[k * K + s]) continue;
       const double* qq = &qs[(k * K + s) * 6];
       const Eigen::Isometry3d F = m.fk(qq);
-      worst = std::max(worst, (F.matrix() - Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(&T[16 * k])).cwiseAbs().maxCoeff());
+      worst = std::max(worst, (F.matrix() - Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(&T[16 * k]))
+                                  .cwiseAbs()
+                                  .maxCoeff());
       double d = 0;
       for (int i = 0; i < 6; ++i) d = std::max(d, std::abs(qq[i] - q[6 * k + i]));
       has = has || (d < 1e-7 && valid[k * K + s]);
@@ -264,8 +268,9 @@ TEST(Kinematics, PulsesRoundTripAndRc1g) {
   double back[6];
   pulses_to_joints(c, p, 1, 6, back);
   for (int i = 0; i < 6; ++i) EXPECT_NEAR(back[i], q[i], 0.5 / std::abs(c.pulses_per_deg[i]) * kPi / 180 + 1e-12);
-  const std::string prm = "RC1G(972)=1\nRC1G(973)=1\nRC1G 974 = 2\nRC1G974=2\nRC1G975=1\nRC1G976=1\nRC1G977=1\n"
-                          "RC1G980=120\nRC1G981=120\nRC1G982=-120\nRC1G983=90\nRC1G984=90\nRC1G985=50\n";
+  const std::string prm =
+      "RC1G(972)=1\nRC1G(973)=1\nRC1G 974 = 2\nRC1G974=2\nRC1G975=1\nRC1G976=1\nRC1G977=1\n"
+      "RC1G980=120\nRC1G981=120\nRC1G982=-120\nRC1G983=90\nRC1G984=90\nRC1G985=50\n";
   const PulseConfig r = pulse_config_from_rc1g(prm);
   EXPECT_NEAR(r.pulses_per_deg[0], 4096.0 * 120 / 360, 1e-9);
   EXPECT_NEAR(r.pulses_per_deg[2], -4096.0 * 60 / 360, 1e-9);

@@ -211,7 +211,7 @@ def test_ik_singularity_distances(robot: Robot) -> None:
     psi = np.arctan2(0.155, 0.640)
     assert at_generator(np.array([[0.0, 0.4, np.pi / 2 - psi, 0.0, 0.3, 0.0]]))[2] < 1e-6
     # Zero pose: wrist centre 0.150 + 0.640 = 0.790 m from the S axis; elbow psi from folded/stretched.
-    w, s, e = at_generator(np.zeros((1, 6)))
+    _, s, e = at_generator(np.zeros((1, 6)))
     np.testing.assert_allclose([s, e], [0.790, np.pi / 2 - psi], atol=1e-9)
 
 
@@ -255,7 +255,9 @@ def test_rconf_yaskawa_sample_tool_down_front(robot: Robot) -> None:
     T[:3, 3] = [0.8, 0.0, 0.3]
     sol = robot.ik(T)
     # The natural teach pose: front, elbow up, R near 0 and B near -90 deg.
-    k = np.nanargmin(np.where(sol.valid[0], np.abs(sol.q[0, :, 3]) + np.abs(sol.q[0, :, 5]) + 10 * sol.slots[:, 0], np.inf))
+    k = np.nanargmin(
+        np.where(sol.valid[0], np.abs(sol.q[0, :, 3]) + np.abs(sol.q[0, :, 5]) + 10 * sol.slots[:, 0], np.inf)
+    )
     qn = sol.q[0, k]
     assert abs(qn[3]) < 1e-9 and -np.pi / 2 - 0.6 < qn[4] < -0.2
     np.testing.assert_array_equal(robot.rconf(qn), [1, 0, 0, 0, 0, 0])

@@ -46,6 +46,13 @@ struct ArmGeometry {
   Eigen::Vector3d wrist_zero{0, 0, 0};                         ///< wrist centre at q = 0
   double deviation = 0;  ///< largest departure of the URDF from the layout (m or rad); 0 = exact
   bool exact() const { return deviation < 1e-9; }
+
+  // Derived constants (update_derived(), called by detect_arm_geometry): |U|, |V|, the angle of U from
+  // the z axis, the angle of V above the x axis, cos/sin of the latter, R_tip(0)^T, tip(0) - w0.
+  double upper_len = 0, fore_len = 0, alpha_u = 0, psi = 0, cos_psi = 1, sin_psi = 0;
+  Eigen::Matrix3d tip_rot_t = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d tip_from_wrist{0, 0, 0};
+  void update_derived();
 };
 
 /// Finds the layout in `model`; std::nullopt (and the reason in *why) if it is not a 6R arm of this
@@ -72,15 +79,15 @@ std::vector<IkSlot> ik_slots(const RobotModel& model, bool turns);
 
 /// Caller-owned output buffers for n poses x K slots (K = ik_slots(model, turns).size()); any may be null.
 struct IkOutput {
-  double* q = nullptr;               ///< n*K*6, NaN where the branch does not exist
-  std::uint8_t* exists = nullptr;    ///< n*K: the branch reaches the pose (limits not checked)
-  std::uint8_t* valid = nullptr;     ///< n*K: exists and inside the joint limits
-  double* limit_margin = nullptr;    ///< n*K: min over joints of the distance to the nearest limit (rad; < 0 outside)
-  double* wrist_sing = nullptr;      ///< n*K: |B| from 0 / 180 deg (rad)
-  double* shoulder_sing = nullptr;   ///< n*K: wrist centre distance from the S axis (m)
-  double* elbow_sing = nullptr;      ///< n*K: angle from the stretched / folded elbow (rad)
-  std::uint8_t* solver = nullptr;    ///< n*K: IkSolver
-  std::uint8_t* status = nullptr;    ///< n: IkStatus
+  double* q = nullptr;              ///< n*K*6, NaN where the branch does not exist
+  std::uint8_t* exists = nullptr;   ///< n*K: the branch reaches the pose (limits not checked)
+  std::uint8_t* valid = nullptr;    ///< n*K: exists and inside the joint limits
+  double* limit_margin = nullptr;   ///< n*K: min over joints of the distance to the nearest limit (rad; < 0 outside)
+  double* wrist_sing = nullptr;     ///< n*K: |B| from 0 / 180 deg (rad)
+  double* shoulder_sing = nullptr;  ///< n*K: wrist centre distance from the S axis (m)
+  double* elbow_sing = nullptr;     ///< n*K: angle from the stretched / folded elbow (rad)
+  std::uint8_t* solver = nullptr;   ///< n*K: IkSolver
+  std::uint8_t* status = nullptr;   ///< n: IkStatus
 };
 
 /// Tolerance (rad) by which a solution may pass a joint limit and still count as inside.
@@ -101,14 +108,13 @@ struct NumericIkOptions {
   IkSolver solver = IkSolver::KdlLma;  ///< KdlLma or KdlNrJl
   double eps = 1e-10;                  ///< LMA: convergence on the weighted pose error; NR_JL: on the twist
   int max_iterations = 500;
-  double tolerance = 1e-9;             ///< accept when the FK position (m) and angle (rad) errors are below this
+  double tolerance = 1e-9;  ///< accept when the FK position (m) and angle (rad) errors are below this
 };
 
 /// Numeric IK from one seed per pose (seeds n x dof). q_out n x dof (NaN if not converged),
 /// converged/in_limits n (may be null). Works for any RobotModel.
-void ik_numeric(const RobotModel& model, const double* T, std::size_t n, const double* T_tip_tool,
-                const double* seeds, const NumericIkOptions& opt, double* q_out, std::uint8_t* converged,
-                std::uint8_t* in_limits);
+void ik_numeric(const RobotModel& model, const double* T, std::size_t n, const double* T_tip_tool, const double* seeds,
+                const NumericIkOptions& opt, double* q_out, std::uint8_t* converged, std::uint8_t* in_limits);
 
 // ---- NX100 configuration flags -------------------------------------------------------------------
 
@@ -124,7 +130,7 @@ struct RconfConvention {
   bool invert_elbow = false;  ///< default: Upper (m = 0) = elbow on the zero-pose side of the shoulder-wrist line
   bool invert_front = false;  ///< default: Front (n = 0) = wrist centre on the reach side of the S axis
   double turn_threshold = 3.14159265358979323846;  ///< o,p,q = 1 when |angle| >= this (rad)
-  bool turn_signed = false;   ///< true: 1 only when angle >= threshold (not |angle|)
+  bool turn_signed = false;                        ///< true: 1 only when angle >= threshold (not |angle|)
 };
 
 /// Flags l,m,n,o,p,q (n x 6, each 0/1) of configurations q (n x 6).
@@ -142,14 +148,14 @@ enum class PathStatus : std::uint8_t {
 };
 
 struct PathIkOptions {
-  std::vector<double> max_step;     ///< per joint (rad) between consecutive poses; empty = 0.5 rad each
-  double spin_min = 0, spin_max = 0;  ///< free rotation about the tool z axis (rad), range includes 0
-  double spin_step = 0.0872664625997165;  ///< spin sampling (rad), default 5 deg
+  std::vector<double> max_step;                   ///< per joint (rad) between consecutive poses; empty = 0.5 rad each
+  double spin_min = 0, spin_max = 0;              ///< free rotation about the tool z axis (rad), range includes 0
+  double spin_step = 0.0872664625997165;          ///< spin sampling (rad), default 5 deg
   double wrist_singularity = 0.0872664625997165;  ///< rad (default 5 deg) of B from 0
-  double shoulder_singularity = 0.05;              ///< m, wrist centre from the S axis
-  double elbow_singularity = 0.0349065850398866;   ///< rad (default 2 deg) from stretched
-  std::vector<double> q_start;      ///< optional: start on the solution nearest to this configuration
-  int start_branch = -1;            ///< optional: force the start branch (0..7)
+  double shoulder_singularity = 0.05;             ///< m, wrist centre from the S axis
+  double elbow_singularity = 0.0349065850398866;  ///< rad (default 2 deg) from stretched
+  std::vector<double> q_start;                    ///< optional: start on the solution nearest to this configuration
+  int start_branch = -1;                          ///< optional: force the start branch (0..7)
 };
 
 struct PathIkResult {
@@ -160,7 +166,7 @@ struct PathIkResult {
   std::vector<double> step;          ///< n, largest |q_i - q_{i-1}| (rad), 0 at i = 0
   long first_failure = -1;           ///< index of the first non-Ok pose, -1 if none
   PathStatus reason = PathStatus::Ok;
-  std::string message;               ///< names the index and the reason
+  std::string message;  ///< names the index and the reason
 };
 
 /// One joint solution per pose (T n x 16, tool poses if T_tip_tool is given), staying on one branch,

@@ -26,7 +26,7 @@ struct JointLimits {
 struct CollisionGeometry {
   std::string link;
   enum class Type { Mesh, Box, Cylinder, Sphere } type = Type::Mesh;
-  std::string mesh_path;          ///< absolute path (package:// and relative paths resolved against the URDF dir)
+  std::string mesh_path;           ///< absolute path (package:// and relative paths resolved against the URDF dir)
   Eigen::Vector3d scale{1, 1, 1};  ///< mesh scale
   Eigen::Vector3d size{0, 0, 0};   ///< box x,y,z / cylinder (radius, length, 0) / sphere (radius, 0, 0)
   Eigen::Isometry3d origin = Eigen::Isometry3d::Identity();  ///< pose of the geometry in the link frame
@@ -39,8 +39,8 @@ struct ChainJoint {
   std::string parent_link;
   std::string child_link;
   Eigen::Isometry3d origin = Eigen::Isometry3d::Identity();  ///< T_parent_joint (URDF <origin>)
-  Eigen::Vector3d axis{1, 0, 0};                               ///< unit axis in the joint frame
-  int q_index = -1;                                            ///< index in q, -1 for a fixed joint
+  Eigen::Vector3d axis{1, 0, 0};                             ///< unit axis in the joint frame
+  int q_index = -1;                                          ///< index in q, -1 for a fixed joint
 };
 
 class RobotModel {
@@ -95,8 +95,8 @@ class RobotModel {
  private:
   struct FrameRef {
     std::string name;
-    std::size_t link_index;      // chain link the frame is fixed to
-    Eigen::Isometry3d offset;    // T_link_frame
+    std::size_t link_index;    // chain link the frame is fixed to
+    Eigen::Isometry3d offset;  // T_link_frame
   };
   const FrameRef& frame_ref(const std::string& frame) const;
 

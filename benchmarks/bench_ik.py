@@ -1,0 +1,113 @@
+"""IK speed and success: closed-form (all branches, batched Python API) against KDL's numeric solvers.
+
+Run: ``.venv/bin/python benchmarks/bench_ik.py [--poses 1000000] [--kdl 2000]`` (or ``tools/dev.sh bench ik``).
+Poses are FK of joints drawn uniformly inside the HP6 limits, so every pose is reachable and the
+generating joints are a known answer. The closed form runs on all poses in chunks of ``--chunk`` poses
+(default 20k: the arrays of 32 slots x 6 joints for 1M poses would need 1.5 GB at once, and chunks
+below glibc's 32 MB mmap threshold reuse memory instead of page-faulting fresh arrays); KDL runs on the
+first ``--kdl`` poses and its per-pose time is extrapolated to the full set. Everything is
+single-threaded. Both CPU time (``time.process_time``: what one core spends, robust on a shared machine)
+and wall time are printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hp6glue.robot import Robot, hp6_urdf_path
+
+
+def closed_form(robot: Robot, T: np.ndarray, q: np.ndarray, turns: bool, chunk: int) -> dict:
+    t_total = w_total = 0.0
+    ok = found = 0
+    for s in range(0, len(T), chunk):
+        Tc = T[s : s + chunk]
+        t0, w0 = time.process_time(), time.perf_counter()
+        sol = robot.ik(Tc, turns=turns)
+        t_total += time.process_time() - t0
+        w_total += time.perf_counter() - w0
+        ok += int(sol.ok.sum())
+        d = np.max(np.abs(sol.q - q[s : s + chunk, None, :]), axis=2)
+        found += int(np.any((d < 1e-7) & sol.valid, axis=1).sum())
+    return {"time": t_total, "wall": w_total, "ok": ok, "found": found, "K": sol.q.shape[1]}
+
+
+def kdl(robot: Robot, T: np.ndarray, seeds: np.ndarray, solver: str) -> dict:
+    t0 = time.process_time()
+    res = robot.ik_numeric(T, seed=seeds, solver=solver)
+    dt = time.process_time() - t0
+    return {"time": dt, "converged": res.converged.mean(), "in_limits": res.in_limits.mean()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--poses", type=int, default=1_000_000)
+    ap.add_argument("--kdl", type=int, default=2000, help="poses given to each KDL run")
+    ap.add_argument("--chunk", type=int, default=20_000, help="poses per closed-form call")
+    args = ap.parse_args()
+    robot = Robot.hp6()
+    lim = robot.limits
+    rng = np.random.default_rng(42)
+    q = rng.uniform(lim.lower, lim.upper, size=(args.poses, 6))
+    T = robot.fk(q)
+    n = args.poses
+    print(f"HP6 IK benchmark: {n} poses from FK of in-limit joints (single core, CPU time)")
+
+    for turns in (False, True):
+        r = closed_form(robot, T, q, turns, args.chunk)
+        us = r["time"] / n * 1e6
+        label = f"closed form, all 8 branches{' + U/T turns' if turns else ''} (K={r['K']})"
+        print(
+            f"  {label:50s} {r['time']:7.3f} s  {us:6.3f} us/pose  {n / r['time'] / 1e6:5.2f} M poses/s "
+            f"(wall {r['wall']:.3f} s)  "
+            f"success {100 * r['ok'] / n:.3f} %  generating joints found {100 * r['found'] / n:.3f} %"
+        )
+        if not turns:
+            cf_us = us
+
+    m = min(args.kdl, n)
+    mid = 0.5 * (np.clip(lim.lower, -np.pi, None) + np.clip(lim.upper, None, np.pi))
+    runs = [
+        ("KDL LMA, seed mid-limits", "lma", np.broadcast_to(mid, (m, 6))),
+        ("KDL NR_JL, seed mid-limits", "nr_jl", np.broadcast_to(mid, (m, 6))),
+        ("KDL LMA, seed = answer + 0.05 rad (path following)", "lma", q[:m] + 0.05),
+        ("KDL NR_JL, seed = answer + 0.05 rad", "nr_jl", q[:m] + 0.05),
+    ]
+    for label, solver, seeds in runs:
+        r = kdl(robot, T[:m], np.ascontiguousarray(seeds), solver)
+        us = r["time"] / m * 1e6
+        print(
+            f"  {label:50s} {r['time']:7.3f} s  {us:8.1f} us/pose  (x{us / cf_us:7.0f} closed form; "
+            f"{n} poses ~ {us * n / 1e6:6.0f} s)  converged {100 * r['converged']:.1f} %  "
+            f"in limits {100 * r['in_limits']:.1f} %"
+        )
+
+    # A calibrated URDF (small offsets): closed form on the nominal layout seeds LMA for every branch.
+    src = hp6_urdf_path()
+    text = src.read_text().replace('filename="meshes/', f'filename="{src.parent}/meshes/')
+    text = text.replace('xyz="0.640 0 0.155"', 'xyz="0.6405 0.0008 0.1552"')
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "hp6_calibrated.urdf"
+        p.write_text(text)
+        cal = Robot.from_urdf(p)
+    mc = min(500, n)
+    qc = q[:mc]
+    Tc = cal.fk(qc)
+    t0 = time.process_time()
+    sol = cal.ik(Tc)
+    dt = time.process_time() - t0
+    d = np.max(np.abs(sol.q - qc[:, None, :]), axis=2)
+    found = np.any((d < 1e-6) & sol.valid, axis=1).mean()
+    print(
+        f"  {'calibrated URDF: closed-form seeds + KDL LMA, all':50s} {dt:7.3f} s  {dt / mc * 1e6:8.1f} us/pose  "
+        f"success {100 * sol.ok.mean():.1f} %  generating joints found {100 * found:.1f} %"
+    )
+
+
+if __name__ == "__main__":
+    main()
