@@ -87,6 +87,27 @@ def main() -> None:
             f"in limits {100 * r['in_limits']:.1f} %"
         )
 
+    # Path IK, the planning use: 2000 tool poses (a 0.6 m line in front of the robot, tool 250 mm long,
+    # tool yaw turning by 180 deg), without and with a free spin of +-90 deg about the nozzle axis.
+    from scipy.spatial.transform import Rotation
+
+    m_path = 2000
+    Tp = np.zeros((m_path, 4, 4))
+    Tp[:, 3, 3] = 1
+    Tp[:, 0, 3] = 0.9
+    Tp[:, 1, 3] = np.linspace(-0.3, 0.3, m_path)
+    Tp[:, 2, 3] = 0.3
+    yaw = np.linspace(0, np.pi, m_path)[:, None]
+    Tp[:, :3, :3] = Rotation.from_euler("z", yaw).as_matrix() @ np.diag([1.0, -1.0, -1.0])
+    tool = np.eye(4)
+    tool[2, 3] = 0.25
+    for spin in ((0.0, 0.0), (-np.pi / 2, np.pi / 2)):
+        t0 = time.process_time()
+        res = robot.path_ik(Tp, tool=tool, max_step=0.05, spin_range=spin)
+        dt = time.process_time() - t0
+        label = f"path IK, {m_path} tool poses, spin {np.rad2deg(spin[1]):.0f} deg"
+        print(f"  {label:50s} {dt:7.3f} s  {dt / m_path * 1e6:8.1f} us/pose  {res.message}")
+
     # A calibrated URDF (small offsets): closed form on the nominal layout seeds LMA for every branch.
     src = hp6_urdf_path()
     text = src.read_text().replace('filename="meshes/', f'filename="{src.parent}/meshes/')

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <sstream>
 
 #include "hp6glue/error.hpp"
@@ -75,6 +76,15 @@ class PathSolver {
     for (double s : {lo, hi})
       if (std::none_of(spins_.begin(), spins_.end(), [&](double x) { return std::abs(x - s) < 1e-12; }))
         spins_.push_back(s);
+    // For each spin sample, all samples nearest first (the search order when continuing from it).
+    order_.resize(spins_.size());
+    for (std::size_t j = 0; j < spins_.size(); ++j) {
+      order_[j].resize(spins_.size());
+      for (std::size_t k = 0; k < spins_.size(); ++k) order_[j][k] = k;
+      std::stable_sort(order_[j].begin(), order_[j].end(), [&](std::size_t a, std::size_t b) {
+        return std::abs(spins_[a] - spins_[j]) < std::abs(spins_[b] - spins_[j]);
+      });
+    }
   }
 
   PathIkResult solve() {
@@ -83,7 +93,10 @@ class PathSolver {
     long best_fail = 0;
     double best_motion = 0;
     for (const auto& st : starts()) {
-      PathIkResult r = follow(st.index, st.spin, st.q, st.branch);
+      // Runs that already failed more poses than the best one are abandoned.
+      bool pruned = false;
+      PathIkResult r = follow(st.index, st.spin, st.q, st.branch, have ? best_fail : -1, &pruned);
+      if (pruned) continue;
       long fails = std::count_if(r.status.begin(), r.status.end(), [](std::uint8_t s) { return s != 0; });
       double motion = 0;
       for (double s : r.step) motion += std::isfinite(s) ? s : 0;
@@ -122,8 +135,9 @@ class PathSolver {
 
   const Entry& entry(std::size_t i, std::size_t j) {
     auto& v = cache_[i];
-    if (v.empty()) v.resize(spins_.size());
-    Entry& e = v[j];
+    if (v.empty()) v.resize(spins_.size());  // pointers only: entries are made on first use
+    if (!v[j]) v[j] = std::make_unique<Entry>();
+    Entry& e = *v[j];
     if (!e.computed) {
       Eigen::Isometry3d T = detail::load_pose(T_ + 16 * i);
       if (spins_[j] != 0) T = T * Eigen::Isometry3d(Eigen::AngleAxisd(spins_[j], Eigen::Vector3d::UnitZ()));
@@ -253,8 +267,10 @@ class PathSolver {
                      : PathStatus::Singularity;
   }
 
-  PathIkResult follow(std::size_t i0, std::size_t j0, const std::array<double, 6>& q0, int b0) {
+  PathIkResult follow(std::size_t i0, std::size_t j0, const std::array<double, 6>& q0, int b0, long max_fail,
+                      bool* pruned) {
     PathIkResult r = empty_result();
+    long fails = static_cast<long>(i0);  // poses before the start cannot be solved
     for (std::size_t i = 0; i < i0; ++i) r.status[i] = static_cast<std::uint8_t>(classify_isolated(i));
     std::array<double, 6> prev = q0;
     std::size_t prev_spin = j0;
@@ -266,14 +282,9 @@ class PathSolver {
       r.step[i] = step;
     };
     store(i0, q0, j0, b0, 0);
-    // Spin order from a given sample: nearest first.
-    std::vector<std::size_t> order(spins_.size());
     for (std::size_t i = i0 + 1; i < n_; ++i) {
-      for (std::size_t j = 0; j < order.size(); ++j) order[j] = j;
+      const std::vector<std::size_t>& order = order_[prev_spin];
       const double s0 = spins_[prev_spin];
-      std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-        return std::abs(spins_[a] - s0) < std::abs(spins_[b] - s0);
-      });
       // 1. Same branch, smallest spin change, then the smaller step.
       Cand best;
       std::size_t best_j = 0;
@@ -338,6 +349,10 @@ class PathSolver {
         why = PathStatus::JointLimit;
       (void)same_exists;
       r.status[i] = static_cast<std::uint8_t>(why);
+      if (max_fail >= 0 && ++fails > max_fail) {
+        *pruned = true;
+        return r;
+      }
       if (rec_b >= 0) {
         store(i, rec.q, rec_j, rec_b, rec.step);
         prev = rec.q;
@@ -368,8 +383,9 @@ class PathSolver {
   std::size_t n_;
   const PathIkOptions& opt_;
   std::vector<JointLimits> lim_;
-  std::vector<std::vector<Entry>> cache_;
+  std::vector<std::vector<std::unique_ptr<Entry>>> cache_;
   std::vector<double> spins_, step_;
+  std::vector<std::vector<std::size_t>> order_;
   bool has_tool_ = false;
   Eigen::Isometry3d Ti_ = Eigen::Isometry3d::Identity();
 };
