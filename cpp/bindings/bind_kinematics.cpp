@@ -314,6 +314,19 @@ void bind_kinematics(py::module_& m) {
       py::arg("invert_elbow") = false, py::arg("invert_front") = false, py::arg("turn_threshold") = M_PI,
       py::arg("turn_signed") = false, "(N, 6) RCONF l, m, n, o, p, q of joint solutions (NaN rows give garbage)");
   m.def(
+      "kin_singularity_distances",
+      [](const RobotModel& r, const CArray& q) {
+        const std::size_t n = batch_size(q, {6}, "q");
+        const ArmGeometry g = geometry_or_throw(r, true);
+        CArray out = empty({static_cast<py::ssize_t>(n), 3});
+        const double* pq = q.data();
+        double* po = out.mutable_data();
+        py::gil_scoped_release release;
+        singularity_distances(g, pq, n, po);
+        return out;
+      },
+      py::arg("model"), py::arg("q"), "(N, 3): wrist (rad), shoulder (m), elbow (rad) singularity distances");
+  m.def(
       "kin_path_ik",
       [](const RobotModel& r, const CArray& T, const std::optional<CArray>& tool, std::vector<double> max_step,
          double spin_min, double spin_max, double spin_step, double wrist_sing, double shoulder_sing, double elbow_sing,

@@ -99,7 +99,12 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
       if (sb > kSingularEps) {
         bb = std::atan2(sb, M(0, 0));
         a = std::atan2(M(1, 0), -M(2, 0));
-        cc = std::atan2(M(0, 1), M(0, 2));
+        // t6 from Rx(t6) = Ry(-t5) Rx(-t4) M rather than atan2(M01, M02): near B = 0 those two entries are
+        // O(sin B) and t4 + t6 would lose accuracy; the lower-right block stays O(1).
+        const double ca = -M(2, 0) / sb, sa = M(1, 0) / sb, cbv = M(0, 0);
+        const double n11 = ca * M(1, 1) + sa * M(2, 1);
+        const double n21 = sb * M(0, 1) + cbv * (-sa * M(1, 1) + ca * M(2, 1));
+        cc = std::atan2(n21, n11);
       } else if (M(0, 0) > 0) {  // B = 0: only t4 + t6 is defined; put it all in t6
         bb = 0;
         a = 0;

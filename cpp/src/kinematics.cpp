@@ -3,6 +3,7 @@
 #include "hp6glue/kinematics.hpp"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <kdl/chainfksolverpos_recursive.hpp>
 #include <kdl/chainiksolverpos_lma.hpp>
@@ -125,6 +126,20 @@ Eigen::Isometry3d arm_fk(const ArmGeometry& g, const double* q) {
   E.linear() = R;
   E.translation() = c - R * g.wrist_zero;
   return E * g.tip_zero;
+}
+
+void singularity_distances(const ArmGeometry& g, const double* q, std::size_t n, double* out) {
+  for (std::size_t k = 0; k < n; ++k) {
+    const double* qk = q + 6 * k;
+    const double t2 = g.sign[1] * qk[1], t3 = g.sign[2] * qk[2], t5 = wrap_pi(g.sign[4] * qk[4]);
+    const double t23 = t2 + t3;
+    const double r = g.shoulder.x() + g.upper_arm.x() * std::cos(t2) + g.upper_arm.y() * std::sin(t2) +
+                     g.forearm.x() * std::cos(t23) + g.forearm.y() * std::sin(t23);
+    const double gamma = g.psi + g.alpha_u - t3;
+    out[3 * k] = std::min(std::abs(t5), M_PI - std::abs(t5));
+    out[3 * k + 1] = std::abs(r);
+    out[3 * k + 2] = M_PI / 2 - std::abs(std::asin(std::clamp(std::sin(gamma), -1.0, 1.0)));
+  }
 }
 
 // ---- numeric IK ----------------------------------------------------------------------------------

@@ -99,6 +99,7 @@ def kin_rconf(
     turn_threshold: float = ...,
     turn_signed: bool = False,
 ) -> NDArray[np.int8]: ...
+def kin_singularity_distances(model: RobotModel, q: ArrayLike) -> _A: ...
 def kin_path_ik(
     model: RobotModel,
     T: ArrayLike,

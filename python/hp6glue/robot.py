@@ -655,6 +655,28 @@ class Robot:
             message=d["message"],
         )
 
+    # ---- margins (for checks and the report) ----------------------------------------------------
+    def margins(self, q: ArrayLike) -> dict[str, Array]:
+        """Distances of joint configurations to the joint limits and to the singularities.
+
+        Parameters
+        ----------
+        q : array_like (N, 6) or (6,), rad
+
+        Returns
+        -------
+        dict
+            ``limit`` (N, 6) rad to the nearest limit of each joint (< 0 outside); ``wrist`` (N,) rad of B
+            from 0/180 deg; ``shoulder`` (N,) m of the wrist centre from the S axis; ``elbow`` (N,) rad from
+            the stretched/folded elbow. Same measures as :class:`IkSolutions`.
+        """
+        qb, single = _batch(q, (self.dof,), "q")
+        lim = self.limits
+        limit = np.minimum(qb - lim.lower, lim.upper - qb)
+        s = _core.kin_singularity_distances(self._model, qb)
+        out = {"limit": limit, "wrist": s[:, 0], "shoulder": s[:, 1], "elbow": s[:, 2]}
+        return {k: v[0] for k, v in out.items()} if single else out
+
     # ---- joint speeds ---------------------------------------------------------------------------
     def joint_speed_ratio(self, q: ArrayLike, t: ArrayLike) -> Array:
         """Required joint speed over the velocity limit for each segment of a timed joint path.

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import hp6glue
@@ -458,3 +460,58 @@ def test_pulses_round_trip_and_rc1g(tmp_path) -> None:
     np.testing.assert_allclose(got.pulses_per_deg, [4096.0] * 6)
     with pytest.raises(hp6glue.InputError, match="RC1G"):
         Pulses.from_rc1g("//RC1G\n1,2,3\n")
+
+
+def test_margins_agree_with_ik_flags(robot: Robot) -> None:
+    q = random_q(robot, 2000, seed=12)
+    sol = robot.ik(robot.fk(q))
+    m = robot.margins(q)
+    d = np.nan_to_num(np.max(np.abs(sol.q - q[:, None, :]), axis=2), nan=9.0)
+    k = np.argmin(d, axis=1)
+    rows = np.arange(len(q))
+    np.testing.assert_allclose(m["wrist"], sol.wrist_singularity[rows, k], atol=1e-9)
+    np.testing.assert_allclose(m["shoulder"], sol.shoulder_singularity[rows, k], atol=1e-9)
+    np.testing.assert_allclose(m["elbow"], sol.elbow_singularity[rows, k], atol=1e-7)
+    np.testing.assert_allclose(m["limit"].min(axis=1), sol.limit_margin[rows, k], atol=1e-9)
+
+
+# Property test: edge and near-singular configurations (B near 0, joints at their limits, stretched arm).
+_angle = st.floats(min_value=-1.0, max_value=1.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    u=st.lists(_angle, min_size=6, max_size=6),
+    b_small=st.sampled_from([None, 0.0, 1e-7, -1e-7, 1e-4]),
+    at_limit=st.sampled_from([None, 0, 1, 2, 3, 4, 5]),
+)
+def test_ik_round_trip_property(
+    robot: Robot, u: list[float], b_small: float | None, at_limit: int | None
+) -> None:
+    lim = robot.limits
+    q = lim.lower + (np.asarray(u) + 1) / 2 * (lim.upper - lim.lower)
+    if b_small is not None:
+        q[4] = b_small
+    if at_limit is not None:
+        q[at_limit] = lim.upper[at_limit]
+    T = robot.fk(q)
+    sol = robot.ik(T)
+    assert sol.status[0] == 0
+    ex = sol.exists[0]
+    back = robot.fk(sol.q[0, ex])
+    assert np.abs(back - T).max() < 1e-9
+    # The generating joints are found, except that at B = 0 exactly only R + T is defined. R and T span
+    # exactly 360 / 720 deg: a joint at the very end of such a range is the same position as one turn
+    # back from the other end, and either may be returned.
+    diff = sol.q[0] - q
+    for j in (3, 5):
+        if min(abs(q[j] - lim.lower[j]), abs(q[j] - lim.upper[j])) > 1e-12:
+            continue
+        turn = np.round(diff[:, j] / (2 * np.pi)) * 2 * np.pi
+        diff[:, j] = np.where(np.abs(diff[:, j] - turn) < 1e-9, 0.0, diff[:, j])
+    d = np.max(np.abs(diff), axis=1)
+    if abs(np.sin(q[4])) < 1e-12:
+        assert np.any(np.abs(sol.q[0, :, 3] + sol.q[0, :, 5] - q[3] - q[5]) % (2 * np.pi) < 1e-9)
+    else:
+        tol = 1e-7 if b_small is None else 1e-2
+        assert np.any((d < tol) & sol.valid[0])

@@ -102,6 +102,11 @@ void ik_closed_form(const RobotModel& model, const ArmGeometry& g, const double*
 int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T_base_tip, double q[8][6], bool exists[8],
                 double sing[8][3]);
 
+/// Singularity distances of configurations q (n x 6): out (n x 3) = wrist (|B| from 0/180 deg, rad),
+/// shoulder (wrist centre from the S axis, m), elbow (angle from stretched/folded, rad); the same
+/// measures as the IK outputs.
+void singularity_distances(const ArmGeometry& g, const double* q, std::size_t n, double* out);
+
 // ---- numeric IK (KDL) ----------------------------------------------------------------------------
 
 struct NumericIkOptions {
