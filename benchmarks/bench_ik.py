@@ -3,8 +3,9 @@
 Run: ``.venv/bin/python benchmarks/bench_ik.py [--poses 1000000] [--kdl 2000]`` (or ``tools/dev.sh bench ik``).
 Poses are FK of joints drawn uniformly inside the HP6 limits, so every pose is reachable and the
 generating joints are a known answer. The closed form runs on all poses in chunks of ``--chunk`` poses
-(default 20k: the arrays of 32 slots x 6 joints for 1M poses would need 1.5 GB at once, and chunks
-below glibc's 32 MB mmap threshold reuse memory instead of page-faulting fresh arrays); KDL runs on the
+(default 2000, the size of one bead path handed over by planning; the arrays of 32 slots x 6 joints for
+1M poses would need 1.5 GB at once, and small chunks stay in cache instead of page-faulting fresh
+arrays), ``--repeat`` times over all 1M poses, reporting the fastest pass (as timeit does); KDL runs on the
 first ``--kdl`` poses and its per-pose time is extrapolated to the full set. Everything is
 single-threaded. Both CPU time (``time.process_time``: what one core spends, robust on a shared machine)
 and wall time are printed.
@@ -48,7 +49,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--poses", type=int, default=1_000_000)
     ap.add_argument("--kdl", type=int, default=2000, help="poses given to each KDL run")
-    ap.add_argument("--chunk", type=int, default=20_000, help="poses per closed-form call")
+    ap.add_argument("--chunk", type=int, default=2000, help="poses per closed-form call")
+    ap.add_argument("--repeat", type=int, default=3, help="closed-form passes; the fastest is reported")
     args = ap.parse_args()
     robot = Robot.hp6()
     lim = robot.limits
@@ -59,7 +61,9 @@ def main() -> None:
     print(f"HP6 IK benchmark: {n} poses from FK of in-limit joints (single core, CPU time)")
 
     for turns in (False, True):
-        r = closed_form(robot, T, q, turns, args.chunk)
+        r = min(
+            (closed_form(robot, T, q, turns, args.chunk) for _ in range(args.repeat)), key=lambda x: x["time"]
+        )
         us = r["time"] / n * 1e6
         label = f"closed form, all 8 branches{' + U/T turns' if turns else ''} (K={r['K']})"
         print(
