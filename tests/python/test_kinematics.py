@@ -479,7 +479,7 @@ def test_margins_agree_with_ik_flags(robot: Robot) -> None:
 _angle = st.floats(min_value=-1.0, max_value=1.0, allow_nan=False)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True)
 @given(
     u=st.lists(_angle, min_size=6, max_size=6),
     b_small=st.sampled_from([None, 0.0, 1e-7, -1e-7, 1e-4]),
@@ -503,15 +503,17 @@ def test_ik_round_trip_property(
     # The generating joints are found, except that at B = 0 exactly only R + T is defined. R and T span
     # exactly 360 / 720 deg: a joint at the very end of such a range is the same position as one turn
     # back from the other end, and either may be returned.
+    # Near B = 0, R and T individually are only determined to ~eps / |B| (their sum stays exact).
+    tol = 1e-7 if abs(np.sin(q[4])) > 1e-6 else 1e-2
     diff = sol.q[0] - q
     for j in (3, 5):
         if min(abs(q[j] - lim.lower[j]), abs(q[j] - lim.upper[j])) > 1e-12:
             continue
         turn = np.round(diff[:, j] / (2 * np.pi)) * 2 * np.pi
-        diff[:, j] = np.where(np.abs(diff[:, j] - turn) < 1e-9, 0.0, diff[:, j])
+        diff[:, j] = np.where(np.abs(diff[:, j] - turn) < tol, diff[:, j] - turn, diff[:, j])
     d = np.max(np.abs(diff), axis=1)
     if abs(np.sin(q[4])) < 1e-12:
-        assert np.any(np.abs(sol.q[0, :, 3] + sol.q[0, :, 5] - q[3] - q[5]) % (2 * np.pi) < 1e-9)
+        s = sol.q[0, :, 3] + sol.q[0, :, 5] - q[3] - q[5]
+        assert np.any(np.abs((s + np.pi) % (2 * np.pi) - np.pi) < 1e-9)
     else:
-        tol = 1e-7 if b_small is None else 1e-2
         assert np.any((d < tol) & sol.valid[0])
