@@ -73,7 +73,11 @@ def kin_arm_geometry(model: RobotModel, max_deviation: float = 0.05) -> tuple[di
 def kin_turn_joints(model: RobotModel) -> list[int]: ...
 def kin_ik_slots(model: RobotModel, turns: bool = True) -> NDArray[np.int32]: ...
 def kin_ik_closed_form(
-    model: RobotModel, T: ArrayLike, tool: ArrayLike | None = None, turns: bool = True, allow_approximate: bool = False
+    model: RobotModel,
+    T: ArrayLike,
+    tool: ArrayLike | None = None,
+    turns: bool = True,
+    allow_approximate: bool = False,
 ) -> dict[str, NDArray]: ...
 def kin_ik_numeric(
     model: RobotModel,
@@ -95,6 +99,7 @@ def kin_rconf(
     turn_threshold: float = ...,
     turn_signed: bool = False,
 ) -> NDArray[np.int8]: ...
+def kin_singularity_distances(model: RobotModel, q: ArrayLike) -> _A: ...
 def kin_path_ik(
     model: RobotModel,
     T: ArrayLike,
@@ -109,9 +114,13 @@ def kin_path_ik(
     q_start: list[float] = ...,
     start_branch: int = -1,
 ) -> dict: ...
-def kin_joints_to_pulses(q: ArrayLike, pulses_per_deg: list[float], zero_pulse: list[float]) -> NDArray[np.int64]: ...
+def kin_joints_to_pulses(
+    q: ArrayLike, pulses_per_deg: list[float], zero_pulse: list[float]
+) -> NDArray[np.int64]: ...
 def kin_pulses_to_joints(pulses: ArrayLike, pulses_per_deg: list[float], zero_pulse: list[float]) -> _A: ...
-def kin_pulse_config_from_rc1g(text: str, axes: int = 6, source: str = "RC1G") -> tuple[list[float], list[float]]: ...
+def kin_pulse_config_from_rc1g(
+    text: str, axes: int = 6, source: str = "RC1G"
+) -> tuple[list[float], list[float]]: ...
 # mesh.hpp, collision.hpp (m; poses (4, 4) T_frame_body; queries release the GIL)
 _I = NDArray[np.int32]
 
