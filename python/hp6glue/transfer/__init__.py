@@ -21,14 +21,13 @@ from .base import RetryPolicy, TransferResult, Transport
 from .credentials import PASSWORD_ENV, Secret, read_password
 from .ftp import FtpTransport
 from .media import MediaTransport
-from .names import PROFILES, NameProfile, check_job_content, job_file_name, job_name, name_in_content
+from .names import PROFILES, check_job_content, job_file_name, job_name, name_in_content
 
 __all__ = [
     "PASSWORD_ENV",
     "PROFILES",
     "FtpTransport",
     "MediaTransport",
-    "NameProfile",
     "RetryPolicy",
     "Secret",
     "TransferResult",

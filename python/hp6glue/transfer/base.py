@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from ..errors import InputError, TransferError
+from ..inform.profiles import ControllerProfile
 from ..io import atomic_write
-from .names import JOB_SUFFIX, NameProfile, check_job_content, job_name
+from .names import JOB_SUFFIX, check_job_content, job_name
 
 __all__ = ["RetryPolicy", "TransferResult", "Transport"]
 
@@ -125,7 +126,7 @@ class Transport(abc.ABC):
 
     Parameters
     ----------
-    profile : str or NameProfile
+    profile : str or hp6glue.inform.ControllerProfile
         Job-name rules (``"nx100"``: ≤ 8 characters, ``"dx200"``: ≤ 32).
     backup_dir : path-like
         Local folder for backups of replaced or deleted jobs (a subfolder per target is made).
@@ -145,7 +146,7 @@ class Transport(abc.ABC):
     def __init__(
         self,
         *,
-        profile: str | NameProfile = "nx100",
+        profile: str | ControllerProfile = "nx100",
         backup_dir: str | os.PathLike[str] = "hp6glue-backups",
         retry: RetryPolicy | None = None,
         use_rename: bool = True,

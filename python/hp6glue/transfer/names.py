@@ -8,46 +8,28 @@ from __future__ import annotations
 
 import logging
 import re
-from dataclasses import dataclass
 
 from ..errors import InputError
+from ..inform.profiles import PROFILES as _INFORM_PROFILES
+from ..inform.profiles import ControllerProfile
 
-__all__ = ["PROFILES", "NameProfile", "check_job_content", "job_file_name", "job_name", "name_in_content"]
+__all__ = ["PROFILES", "check_job_content", "job_file_name", "job_name", "name_in_content"]
 
 log = logging.getLogger("hp6glue.transfer")
 
 JOB_SUFFIX = ".JBI"
 
 
-@dataclass(frozen=True)
-class NameProfile:
-    """Job-name rules of one controller family.
+# Name lengths come from the INFORM controller profiles (one source of truth for what a controller accepts).
+# Characters are further limited to the portable file-name set A-Z, 0-9, '-', '_' that every controller and
+# removable medium accepts: no '/', '\\' or '.', so a checked name cannot escape the job folder.
+_PORTABLE_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_")
 
-    Attributes
-    ----------
-    name : str
-        Profile key (``"nx100"``, ``"dx200"``).
-    max_length : int
-        Longest job name, without the ``.JBI`` suffix.
-    """
-
-    name: str
-    max_length: int
-
-    @property
-    def pattern(self) -> re.Pattern[str]:
-        return re.compile(rf"[A-Z0-9_-]{{1,{self.max_length}}}")
+PROFILES: dict[str, ControllerProfile] = {key.lower(): prof for key, prof in _INFORM_PROFILES.items()}
 
 
-# NX100: 8 characters (the pendant's job-name field); DX200 and later allow 32.
-PROFILES: dict[str, NameProfile] = {
-    "nx100": NameProfile("nx100", 8),
-    "dx200": NameProfile("dx200", 32),
-}
-
-
-def _profile(profile: str | NameProfile) -> NameProfile:
-    if isinstance(profile, NameProfile):
+def _profile(profile: str | ControllerProfile) -> ControllerProfile:
+    if isinstance(profile, ControllerProfile):
         return profile
     try:
         return PROFILES[profile.lower()]
@@ -55,15 +37,15 @@ def _profile(profile: str | NameProfile) -> NameProfile:
         raise InputError(f"unknown controller profile {profile!r} (known: {', '.join(PROFILES)})") from None
 
 
-def job_name(name: str, profile: str | NameProfile = "nx100") -> str:
+def job_name(name: str, profile: str | ControllerProfile = "nx100") -> str:
     """Check a job name against the controller's rules and return it without the ``.JBI`` suffix.
 
     Parameters
     ----------
     name : str
         ``NAME`` or ``NAME.JBI`` (the suffix in any case).
-    profile : str or NameProfile
-        ``"nx100"`` (≤ 8 characters) or ``"dx200"`` (≤ 32).
+    profile : str or hp6glue.inform.ControllerProfile
+        ``"nx100"`` (≤ 8 characters of A–Z, 0–9, ``-``, ``_``) or ``"dx200"`` (≤ 32, see its profile).
 
     Returns
     -------
@@ -80,16 +62,17 @@ def job_name(name: str, profile: str | NameProfile = "nx100") -> str:
     stem = name[: -len(JOB_SUFFIX)] if name.upper().endswith(JOB_SUFFIX) else name
     if not stem:
         raise InputError("empty job name", field="job name")
-    if len(stem) > prof.max_length:
+    if len(stem) > prof.max_name_length:
         raise InputError(
-            f"job name {stem!r} has {len(stem)} characters; {prof.name.upper()} allows at most {prof.max_length}",
+            f"job name {stem!r} has {len(stem)} characters; {prof.name} allows at most {prof.max_name_length}",
             field="job name",
         )
-    if not prof.pattern.fullmatch(stem):
-        bad = sorted({c for c in stem if not re.fullmatch(r"[A-Z0-9_-]", c)})
+    allowed = _PORTABLE_CHARS.intersection(prof.name_chars)
+    bad = sorted({c for c in stem if c not in allowed})
+    if bad:
         hint = (
             " (job names are upper case)"
-            if stem.upper() != stem and prof.pattern.fullmatch(stem.upper())
+            if stem.upper() != stem and all(c in allowed for c in stem.upper())
             else ""
         )
         raise InputError(
@@ -99,7 +82,7 @@ def job_name(name: str, profile: str | NameProfile = "nx100") -> str:
     return stem
 
 
-def job_file_name(name: str, profile: str | NameProfile = "nx100") -> str:
+def job_file_name(name: str, profile: str | ControllerProfile = "nx100") -> str:
     """The controller's file name of a job: the checked name plus ``.JBI``."""
     return job_name(name, profile) + JOB_SUFFIX
 
