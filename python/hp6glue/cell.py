@@ -1,0 +1,971 @@
+"""Cell configuration: the robot, tool, work piece, tracker, I/O, controller, limits and adjustments.
+
+A cell is described by a TOML file with human-facing units written in the key names (``_mm``, ``_deg``,
+``_mm_s``, ``_ms``, ``_pct``). :func:`load_cell` validates every key (an unknown key or a bad value is an
+:class:`~hp6glue.errors.InputError` naming the key and the file) and returns a frozen :class:`Cell` whose
+values are SI (m, rad, s) and whose poses are 4x4 transforms following ``T_a_b`` (``p_a = T_a_b @ p_b``).
+
+Frames (see ``docs/conventions.md``): world F, robot base R, flange E, tool tip T, work piece W, tracker
+source S, tracker marker M. Orientations in the file are Motoman fixed-axis angles ``rpy_deg = [rx, ry, rz]``
+(``R = Rz @ Ry @ Rx``), the convention of the pendant and of INFORM RECTAN positions.
+
+Relative file names (meshes, DXF, calibration) are resolved against the folder of the TOML file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import InputError
+
+__all__ = [
+    "Adjustments",
+    "Cell",
+    "ControllerConfig",
+    "EnvironmentObject",
+    "IoConfig",
+    "LimitsConfig",
+    "ProcessConfig",
+    "RangeAdjustment",
+    "RobotConfig",
+    "ToolConfig",
+    "TrackerConfig",
+    "WorkpieceConfig",
+    "cell_from_dict",
+    "example_cell_path",
+    "load_cell",
+    "pose_matrix",
+]
+
+Array = NDArray[np.float64]
+
+_DATA = Path(__file__).resolve().parent / "data"
+
+
+def example_cell_path() -> Path:
+    """Path of the bundled example cell (``data/cells/example.toml``)."""
+    return _DATA / "cells" / "example.toml"
+
+
+def pose_matrix(xyz_m: Any, rpy_rad: Any) -> Array:
+    """4x4 transform from a translation (m) and Motoman fixed-axis angles ``[rx, ry, rz]`` (rad).
+
+    ``R = Rz(rz) @ Ry(ry) @ Rx(rx)``.
+    """
+    rx, ry, rz = (float(a) for a in rpy_rad)
+    cx, sx, cy, sy, cz, sz = (
+        math.cos(rx),
+        math.sin(rx),
+        math.cos(ry),
+        math.sin(ry),
+        math.cos(rz),
+        math.sin(rz),
+    )
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    T = np.eye(4)
+    T[:3, :3] = Rz @ Ry @ Rx
+    T[:3, 3] = np.asarray(xyz_m, dtype=np.float64)
+    return T
+
+
+# ---- the configuration objects (SI inside) --------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The robot: model and where its base stands.
+
+    Attributes
+    ----------
+    model : str
+        ``"motoman_hp6"`` (the bundled HP6) or ``"urdf"`` with ``urdf`` set.
+    urdf : Path or None
+        URDF file when ``model == "urdf"``.
+    T_world_base : ndarray (4, 4)
+        Pose of the robot base R in the world F (``T_F_R``), metres.
+    """
+
+    model: str = "motoman_hp6"
+    urdf: Path | None = None
+    T_world_base: Array = field(default_factory=lambda: np.eye(4))
+
+
+@dataclass(frozen=True)
+class ToolConfig:
+    """The glue gun on the flange.
+
+    Attributes
+    ----------
+    number : int
+        Tool file number on the controller (``///TOOL``), 0..23.
+    T_flange_tcp : ndarray (4, 4)
+        Pose of the nozzle tip (TCP) in the flange frame (``T_E_T``), metres.
+    mesh : Path or None
+        Collision mesh of the gun, in the flange frame (None: the collision stage's bundled gun).
+    mesh_unit_m : float
+        Size of one mesh unit in metres (0.001 for a mesh in mm).
+    nozzle_radius : float
+        Radius of the nozzle (m), for documentation and clearance reports.
+    """
+
+    number: int = 1
+    T_flange_tcp: Array = field(default_factory=lambda: np.eye(4))
+    mesh: Path | None = None
+    mesh_unit_m: float = 0.001
+    nozzle_radius: float = 0.003
+
+
+@dataclass(frozen=True)
+class WorkpieceConfig:
+    """The glass: CAD files and where it lies.
+
+    Attributes
+    ----------
+    mesh : Path or None
+        Glass surface mesh (in the work frame W).
+    dxf : Path or None
+        DXF with the bead contour.
+    bead_layer : str
+        DXF layer holding the bead.
+    mesh_unit_m : float
+        Size of one mesh unit in metres.
+    T_world_work : ndarray (4, 4)
+        Pose of the work frame W in the world (``T_F_W``).
+    user_frame : int
+        User frame number on the controller (``///USER``), 0..23; 0 disables USER positions.
+    """
+
+    mesh: Path | None = None
+    dxf: Path | None = None
+    bead_layer: str = "BEAD"
+    mesh_unit_m: float = 0.001
+    T_world_work: Array = field(default_factory=lambda: np.eye(4))
+    user_frame: int = 1
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """The magnetic tracker.
+
+    Attributes
+    ----------
+    T_world_source : ndarray (4, 4) or None
+        Nominal pose of the source S in the world, when known (used only as an initial guess or a report).
+    calibration : Path or None
+        Registration file giving ``T_work_source`` (touch-up points); when absent, registration is automatic.
+    pivot : Path or None
+        Pivot-calibration file giving the tip offset in the marker frame.
+    T_marker_tip : ndarray (4, 4) or None
+        Tip in the marker frame (``T_M_T``) when the demonstration gives marker poses; None when the
+        recording already gives tip poses.
+    units : str
+        Position unit of the recordings: ``"in"``, ``"cm"``, ``"mm"`` or ``"m"``.
+    """
+
+    T_world_source: Array | None = None
+    calibration: Path | None = None
+    pivot: Path | None = None
+    T_marker_tip: Array | None = None
+    units: str = "in"
+
+
+@dataclass(frozen=True)
+class IoConfig:
+    """Gun control output and its timing.
+
+    Attributes
+    ----------
+    gun_output : int
+        Output number switched by ``DOUT OT#(n)``.
+    on_lead : float
+        Seconds before reaching the bead start at which the gun is switched on (glue takes time to flow);
+        negative: after.
+    off_lag : float
+        Seconds after reaching the bead end at which the gun is switched off; negative: before (pressure
+        keeps pushing glue for a moment after the valve closes).
+    """
+
+    gun_output: int = 1
+    on_lead: float = 0.0
+    off_lag: float = 0.0
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """What the controller expects in a job.
+
+    Attributes
+    ----------
+    type : str
+        ``"NX100"`` or ``"DX200"`` (INFORM profile).
+    speed_unit : str
+        Unit of ``V=``: ``"mm/s"`` or ``"cm/min"`` (a controller setting; never guessed).
+    rconf_length : int
+        Number of values in ``///RCONF`` (6 on the NX100, 8 or 24 elsewhere).
+    position_type : str
+        ``"USER"``, ``"BASE"``, ``"ROBOT"`` (RECTAN) or ``"PULSE"``.
+    max_points_per_job : int
+        Above it, the program is split into parts called from a main job.
+    job_name : str
+        Job name (NX100: at most 8 characters of A-Z, 0-9, ``-``, ``_``).
+    v_min, v_max : float
+        Allowed TCP speed range of ``V=`` (m/s).
+    vj_travel_pct : float
+        Joint speed of the free (MOVJ) moves to and from the path, % of maximum.
+    """
+
+    type: str = "NX100"
+    speed_unit: str = "mm/s"
+    rconf_length: int = 6
+    position_type: str = "USER"
+    max_points_per_job: int = 999
+    job_name: str = "GLUE01"
+    v_min: float = 0.0001
+    v_max: float = 1.5
+    vj_travel_pct: float = 25.0
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """Limits and tolerances of the planned program (SI).
+
+    Attributes
+    ----------
+    joint_min, joint_max : ndarray (6,) or None
+        Joint limits (rad) replacing the robot description's when given.
+    joint_speed : ndarray (6,) or None
+        Maximum joint speeds (rad/s) replacing the robot description's when given.
+    joint_speed_override : float
+        Fraction of the maximum joint speed the program may use (0..1].
+    clearance : float
+        Minimum distance between the robot/gun and the environment (m).
+    nozzle_standoff : float
+        Minimum distance between the nozzle tip and the glass (m).
+    singularity_margin : float
+        Minimum |B| (wrist) distance from the singular configuration (rad).
+    joint_limit_margin : float
+        Minimum distance of every joint from its limits (rad).
+    path_position_tol : float
+        Allowed deviation of the MOVL-interpolated TCP from the CAD path (m), default 0.2 mm.
+    path_angle_tol : float
+        Allowed deviation of the interpolated orientation from the demonstrated profile (rad), default 1 deg.
+    spin_range : float
+        Free rotation about the nozzle axis that planning may use, +- (rad).
+    spin_step : float
+        Step at which the free spin is searched (rad).
+    max_joint_step : float
+        Largest joint change between neighbouring waypoints on one configuration (rad).
+    max_tcp_speed : float
+        Largest TCP speed the program may command (m/s).
+    """
+
+    joint_min: Array | None = None
+    joint_max: Array | None = None
+    joint_speed: Array | None = None
+    joint_speed_override: float = 1.0
+    clearance: float = 0.005
+    nozzle_standoff: float = 0.001
+    singularity_margin: float = math.radians(5.0)
+    joint_limit_margin: float = math.radians(2.0)
+    path_position_tol: float = 0.0002
+    path_angle_tol: float = math.radians(1.0)
+    spin_range: float = math.radians(90.0)
+    spin_step: float = math.radians(5.0)
+    max_joint_step: float = math.radians(30.0)
+    max_tcp_speed: float = 0.5
+
+
+@dataclass(frozen=True)
+class ProcessConfig:
+    """The gluing process.
+
+    Attributes
+    ----------
+    standoff : float
+        Height of the nozzle tip above the bead line along the surface normal (m).
+    approach_height : float
+        Distance of the approach and retract points from the path, along the tool axis (m).
+    approach_speed : float
+        TCP speed of the approach and retract moves (m/s).
+    min_bead_speed : float
+        Slowest TCP speed accepted along the bead (m/s); slower demonstrated stretches are pauses.
+    smoothing_length : float
+        Arclength scale of the zero-phase orientation and speed smoothing (m).
+    """
+
+    standoff: float = 0.003
+    approach_height: float = 0.05
+    approach_speed: float = 0.1
+    min_bead_speed: float = 0.005
+    smoothing_length: float = 0.01
+
+
+@dataclass(frozen=True)
+class EnvironmentObject:
+    """A fixed object of the cell (table, fixture, clamp, guard).
+
+    Attributes
+    ----------
+    name : str
+    kind : str
+        ``"box"`` (``size``: full edge lengths), ``"cylinder"`` (``size``: radius, length along z),
+        ``"sphere"`` (``size``: radius) or ``"mesh"`` (``mesh``).
+    size : tuple of float
+        Metres.
+    mesh : Path or None
+    mesh_unit_m : float
+    T_world_object : ndarray (4, 4)
+        Pose in the world (object centre for primitives).
+    """
+
+    name: str
+    kind: str
+    size: tuple[float, ...] = ()
+    mesh: Path | None = None
+    mesh_unit_m: float = 0.001
+    T_world_object: Array = field(default_factory=lambda: np.eye(4))
+
+
+@dataclass(frozen=True)
+class RangeAdjustment:
+    """An adjustment applied to one bead, or to an arclength range of it.
+
+    Attributes
+    ----------
+    bead : int or None
+        Bead index (None: every bead).
+    s_from, s_to : float
+        Arclength range (m); ``s_to = inf`` for the rest of the bead.
+    speed_scale : float
+        Multiplies the demonstrated speed.
+    work_offset, travel_offset : float
+        Added to the demonstrated angles (rad).
+    spin : float or None
+        Spin about the nozzle axis forced in this range (rad); None keeps the planner free.
+    """
+
+    bead: int | None = None
+    s_from: float = 0.0
+    s_to: float = math.inf
+    speed_scale: float = 1.0
+    work_offset: float = 0.0
+    travel_offset: float = 0.0
+    spin: float | None = None
+
+
+@dataclass(frozen=True)
+class Adjustments:
+    """The iterative simulate-and-adjust knobs (paper, section 3).
+
+    Attributes
+    ----------
+    speed_scale : float
+        Multiplies every demonstrated speed.
+    work_offset, travel_offset : float
+        Added to every demonstrated work / travel angle (rad).
+    ranges : tuple of RangeAdjustment
+        Per-bead or per-arclength-range adjustments, applied on top of the global ones, in order.
+    """
+
+    speed_scale: float = 1.0
+    work_offset: float = 0.0
+    travel_offset: float = 0.0
+    ranges: tuple[RangeAdjustment, ...] = ()
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A validated cell. Every length in m, angle in rad, time in s; poses are 4x4 ``T_a_b``."""
+
+    name: str = "cell"
+    path: Path | None = None
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    tool: ToolConfig = field(default_factory=ToolConfig)
+    workpiece: WorkpieceConfig = field(default_factory=WorkpieceConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    io: IoConfig = field(default_factory=IoConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+    process: ProcessConfig = field(default_factory=ProcessConfig)
+    environment: tuple[EnvironmentObject, ...] = ()
+    adjustments: Adjustments = field(default_factory=Adjustments)
+
+    @property
+    def T_base_work(self) -> Array:
+        """Pose of the work frame in the robot base frame, ``T_R_W = inv(T_F_R) @ T_F_W``."""
+        return np.linalg.inv(self.robot.T_world_base) @ self.workpiece.T_world_work
+
+    def with_adjustments(self, adjustments: Adjustments) -> Cell:
+        """A copy of this cell with other adjustments (for re-planning)."""
+        return dataclasses.replace(self, adjustments=adjustments)
+
+    def replace(self, **sections: Any) -> Cell:
+        """A copy with whole sections replaced, e.g. ``cell.replace(limits=...)``."""
+        return dataclasses.replace(self, **sections)
+
+
+# ---- validation -----------------------------------------------------------------------------------
+
+_LENGTH_UNITS = {"in": 0.0254, "cm": 0.01, "mm": 0.001, "m": 1.0}
+
+
+class _Ctx:
+    """Where a value came from, for error messages."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self.base = path.parent if path is not None else Path.cwd()
+
+    def fail(self, key: str, message: str) -> InputError:
+        return InputError(message, path=self.path, field=key)
+
+
+def _number(
+    ctx: _Ctx, key: str, v: Any, *, lo: float = -math.inf, hi: float = math.inf, lo_open: bool = False
+) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ctx.fail(key, f"expected a number, got {type(v).__name__} {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ctx.fail(key, f"expected a finite number, got {v!r}")
+    if x < lo or x > hi or (lo_open and x == lo):
+        lo_s = "(" if lo_open else "["
+        raise ctx.fail(key, f"{v!r} is outside the allowed range {lo_s}{lo}, {hi}]")
+    return x
+
+
+def _integer(ctx: _Ctx, key: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ctx.fail(key, f"expected an integer, got {type(v).__name__} {v!r}")
+    if not lo <= v <= hi:
+        raise ctx.fail(key, f"{v} is outside the allowed range [{lo}, {hi}]")
+    return int(v)
+
+
+def _vector(ctx: _Ctx, key: str, v: Any, n: int) -> Array:
+    if not isinstance(v, list) or len(v) != n:
+        raise ctx.fail(key, f"expected a list of {n} numbers, got {v!r}")
+    return np.array([_number(ctx, f"{key}[{i}]", x) for i, x in enumerate(v)])
+
+
+def _string(ctx: _Ctx, key: str, v: Any, choices: tuple[str, ...] | None = None) -> str:
+    if not isinstance(v, str) or not v:
+        raise ctx.fail(key, f"expected a non-empty string, got {v!r}")
+    if choices is not None and v not in choices:
+        raise ctx.fail(key, f"{v!r} is not one of {', '.join(repr(c) for c in choices)}")
+    return v
+
+
+def _file(ctx: _Ctx, key: str, v: Any) -> Path:
+    s = _string(ctx, key, v)
+    p = Path(os.path.expanduser(s))
+    if not p.is_absolute():
+        p = (ctx.base / p).resolve()
+    if not p.is_file():
+        raise ctx.fail(key, f"file not found: {p}")
+    return p
+
+
+def _table(ctx: _Ctx, key: str, v: Any) -> Mapping[str, Any]:
+    if not isinstance(v, dict):
+        raise ctx.fail(key, f"expected a table, got {type(v).__name__}")
+    return v
+
+
+def _check_keys(ctx: _Ctx, section: str, table: Mapping[str, Any], allowed: set[str]) -> None:
+    for k in table:
+        if k not in allowed:
+            raise ctx.fail(
+                f"{section}.{k}" if section else k,
+                f"unknown key (allowed in [{section or 'top level'}]: {', '.join(sorted(allowed))})",
+            )
+
+
+def _pose(ctx: _Ctx, section: str, t: Mapping[str, Any], prefix: str, required: bool = False) -> Array | None:
+    kx, kr = f"{prefix}xyz_mm", f"{prefix}rpy_deg"
+    if kx not in t and kr not in t:
+        if required:
+            raise ctx.fail(f"{section}.{kx}", "missing (the pose is required)")
+        return None
+    xyz = _vector(ctx, f"{section}.{kx}", t.get(kx, [0.0, 0.0, 0.0]), 3) * 1e-3
+    rpy = np.deg2rad(_vector(ctx, f"{section}.{kr}", t.get(kr, [0.0, 0.0, 0.0]), 3))
+    return pose_matrix(xyz, rpy)
+
+
+_POSE_KEYS = {"xyz_mm", "rpy_deg"}
+
+
+def _parse_robot(ctx: _Ctx, t: Mapping[str, Any]) -> RobotConfig:
+    s = "robot"
+    _check_keys(ctx, s, t, {"model", "urdf", "base_xyz_mm", "base_rpy_deg"})
+    model = _string(ctx, f"{s}.model", t.get("model", "motoman_hp6"), ("motoman_hp6", "urdf"))
+    urdf = _file(ctx, f"{s}.urdf", t["urdf"]) if "urdf" in t else None
+    if model == "urdf" and urdf is None:
+        raise ctx.fail(f"{s}.urdf", "missing (required with model = 'urdf')")
+    T = _pose(ctx, s, t, "base_")
+    return RobotConfig(model=model, urdf=urdf, T_world_base=np.eye(4) if T is None else T)
+
+
+def _parse_tool(ctx: _Ctx, t: Mapping[str, Any]) -> ToolConfig:
+    s = "tool"
+    _check_keys(ctx, s, t, {"number", "tcp_xyz_mm", "tcp_rpy_deg", "mesh", "mesh_unit", "nozzle_diameter_mm"})
+    T = _pose(ctx, s, t, "tcp_", required=True)
+    assert T is not None
+    if float(np.linalg.norm(T[:3, 3])) < 0.01:
+        raise ctx.fail(f"{s}.tcp_xyz_mm", "the TCP is less than 10 mm from the flange: not a glue gun")
+    return ToolConfig(
+        number=_integer(ctx, f"{s}.number", t.get("number", 1), 0, 23),
+        T_flange_tcp=T,
+        mesh=_file(ctx, f"{s}.mesh", t["mesh"]) if "mesh" in t else None,
+        mesh_unit_m=_LENGTH_UNITS[
+            _string(ctx, f"{s}.mesh_unit", t.get("mesh_unit", "mm"), tuple(_LENGTH_UNITS))
+        ],
+        nozzle_radius=_number(
+            ctx, f"{s}.nozzle_diameter_mm", t.get("nozzle_diameter_mm", 6.0), lo=0.0, hi=100.0, lo_open=True
+        )
+        * 0.5e-3,
+    )
+
+
+def _parse_workpiece(ctx: _Ctx, t: Mapping[str, Any]) -> WorkpieceConfig:
+    s = "workpiece"
+    _check_keys(ctx, s, t, {"mesh", "dxf", "bead_layer", "mesh_unit", "xyz_mm", "rpy_deg", "user_frame"})
+    T = _pose(ctx, s, t, "", required=True)
+    assert T is not None
+    wp = WorkpieceConfig(
+        mesh=_file(ctx, f"{s}.mesh", t["mesh"]) if "mesh" in t else None,
+        dxf=_file(ctx, f"{s}.dxf", t["dxf"]) if "dxf" in t else None,
+        bead_layer=_string(ctx, f"{s}.bead_layer", t.get("bead_layer", "BEAD")),
+        mesh_unit_m=_LENGTH_UNITS[
+            _string(ctx, f"{s}.mesh_unit", t.get("mesh_unit", "mm"), tuple(_LENGTH_UNITS))
+        ],
+        T_world_work=T,
+        user_frame=_integer(ctx, f"{s}.user_frame", t.get("user_frame", 1), 0, 23),
+    )
+    return wp
+
+
+def _parse_tracker(ctx: _Ctx, t: Mapping[str, Any]) -> TrackerConfig:
+    s = "tracker"
+    _check_keys(
+        ctx, s, t, {"source_xyz_mm", "source_rpy_deg", "calibration", "pivot", "tip_offset_mm", "units"}
+    )
+    tip = None
+    if "tip_offset_mm" in t:
+        tip = np.eye(4)
+        tip[:3, 3] = _vector(ctx, f"{s}.tip_offset_mm", t["tip_offset_mm"], 3) * 1e-3
+    return TrackerConfig(
+        T_world_source=_pose(ctx, s, t, "source_"),
+        calibration=_file(ctx, f"{s}.calibration", t["calibration"]) if "calibration" in t else None,
+        pivot=_file(ctx, f"{s}.pivot", t["pivot"]) if "pivot" in t else None,
+        T_marker_tip=tip,
+        units=_string(ctx, f"{s}.units", t.get("units", "in"), tuple(_LENGTH_UNITS)),
+    )
+
+
+def _parse_io(ctx: _Ctx, t: Mapping[str, Any]) -> IoConfig:
+    s = "io"
+    _check_keys(ctx, s, t, {"gun_output", "on_lead_ms", "off_lag_ms"})
+    return IoConfig(
+        gun_output=_integer(ctx, f"{s}.gun_output", t.get("gun_output", 1), 1, 4096),
+        on_lead=_number(ctx, f"{s}.on_lead_ms", t.get("on_lead_ms", 0.0), lo=-5000.0, hi=5000.0) * 1e-3,
+        off_lag=_number(ctx, f"{s}.off_lag_ms", t.get("off_lag_ms", 0.0), lo=-5000.0, hi=5000.0) * 1e-3,
+    )
+
+
+_JOB_NAME_CHARS = set("ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_")
+
+
+def _parse_controller(ctx: _Ctx, t: Mapping[str, Any]) -> ControllerConfig:
+    s = "controller"
+    _check_keys(
+        ctx,
+        s,
+        t,
+        {
+            "type",
+            "speed_unit",
+            "rconf_length",
+            "position_type",
+            "max_points_per_job",
+            "job_name",
+            "v_min_mm_s",
+            "v_max_mm_s",
+            "vj_travel_pct",
+        },
+    )
+    ctype = _string(ctx, f"{s}.type", t.get("type", "NX100"), ("NX100", "DX100", "DX200", "YRC1000"))
+    name = _string(ctx, f"{s}.job_name", t.get("job_name", "GLUE01"))
+    limit = 8 if ctype == "NX100" else 32
+    if len(name) > limit or not set(name) <= _JOB_NAME_CHARS:
+        raise ctx.fail(
+            f"{s}.job_name", f"{name!r}: at most {limit} characters of A-Z, 0-9, '-', '_' on {ctype}"
+        )
+    rconf_length = _integer(
+        ctx, f"{s}.rconf_length", t.get("rconf_length", 6 if ctype == "NX100" else 24), 6, 24
+    )
+    if rconf_length not in (6, 8, 24):
+        raise ctx.fail(f"{s}.rconf_length", f"{rconf_length}: must be 6, 8 or 24")
+    v_min = _number(ctx, f"{s}.v_min_mm_s", t.get("v_min_mm_s", 0.1), lo=0.0, hi=10000.0, lo_open=True) * 1e-3
+    v_max = (
+        _number(ctx, f"{s}.v_max_mm_s", t.get("v_max_mm_s", 1500.0), lo=0.0, hi=10000.0, lo_open=True) * 1e-3
+    )
+    if v_max <= v_min:
+        raise ctx.fail(f"{s}.v_max_mm_s", f"must exceed v_min_mm_s ({v_min * 1e3:g})")
+    return ControllerConfig(
+        type=ctype,
+        speed_unit=_string(ctx, f"{s}.speed_unit", t.get("speed_unit", "mm/s"), ("mm/s", "cm/min")),
+        rconf_length=rconf_length,
+        position_type=_string(
+            ctx, f"{s}.position_type", t.get("position_type", "USER"), ("USER", "BASE", "ROBOT", "PULSE")
+        ),
+        max_points_per_job=_integer(
+            ctx, f"{s}.max_points_per_job", t.get("max_points_per_job", 999), 10, 100000
+        ),
+        job_name=name,
+        v_min=v_min,
+        v_max=v_max,
+        vj_travel_pct=_number(ctx, f"{s}.vj_travel_pct", t.get("vj_travel_pct", 25.0), lo=0.01, hi=100.0),
+    )
+
+
+def _parse_limits(ctx: _Ctx, t: Mapping[str, Any]) -> LimitsConfig:
+    s = "limits"
+    keys = {
+        "joint_min_deg",
+        "joint_max_deg",
+        "joint_speed_deg_s",
+        "joint_speed_override_pct",
+        "clearance_mm",
+        "nozzle_standoff_mm",
+        "singularity_margin_deg",
+        "joint_limit_margin_deg",
+        "path_position_tol_mm",
+        "path_angle_tol_deg",
+        "spin_range_deg",
+        "spin_step_deg",
+        "max_joint_step_deg",
+        "max_tcp_speed_mm_s",
+    }
+    _check_keys(ctx, s, t, keys)
+    d = LimitsConfig()
+    jmin = (
+        np.deg2rad(_vector(ctx, f"{s}.joint_min_deg", t["joint_min_deg"], 6))
+        if "joint_min_deg" in t
+        else None
+    )
+    jmax = (
+        np.deg2rad(_vector(ctx, f"{s}.joint_max_deg", t["joint_max_deg"], 6))
+        if "joint_max_deg" in t
+        else None
+    )
+    if jmin is not None and jmax is not None and np.any(jmin >= jmax):
+        i = int(np.flatnonzero(jmin >= jmax)[0])
+        raise ctx.fail(f"{s}.joint_max_deg[{i}]", "must exceed joint_min_deg")
+    jspeed = None
+    if "joint_speed_deg_s" in t:
+        jspeed = np.deg2rad(_vector(ctx, f"{s}.joint_speed_deg_s", t["joint_speed_deg_s"], 6))
+        if np.any(jspeed <= 0):
+            raise ctx.fail(f"{s}.joint_speed_deg_s", "every joint speed must be positive")
+
+    def num(key: str, default: float, scale: float, lo: float, hi: float, lo_open: bool = False) -> float:
+        return _number(ctx, f"{s}.{key}", t.get(key, default / scale), lo=lo, hi=hi, lo_open=lo_open) * scale
+
+    deg = math.pi / 180
+    return LimitsConfig(
+        joint_min=jmin,
+        joint_max=jmax,
+        joint_speed=jspeed,
+        joint_speed_override=num("joint_speed_override_pct", d.joint_speed_override, 0.01, 0.0, 100.0, True),
+        clearance=num("clearance_mm", d.clearance, 1e-3, 0.0, 1000.0),
+        nozzle_standoff=num("nozzle_standoff_mm", d.nozzle_standoff, 1e-3, 0.0, 100.0),
+        singularity_margin=num("singularity_margin_deg", d.singularity_margin, deg, 0.0, 90.0),
+        joint_limit_margin=num("joint_limit_margin_deg", d.joint_limit_margin, deg, 0.0, 90.0),
+        path_position_tol=num("path_position_tol_mm", d.path_position_tol, 1e-3, 0.0, 100.0, True),
+        path_angle_tol=num("path_angle_tol_deg", d.path_angle_tol, deg, 0.0, 45.0, True),
+        spin_range=num("spin_range_deg", d.spin_range, deg, 0.0, 180.0),
+        spin_step=num("spin_step_deg", d.spin_step, deg, 0.0, 90.0, True),
+        max_joint_step=num("max_joint_step_deg", d.max_joint_step, deg, 0.0, 360.0, True),
+        max_tcp_speed=num("max_tcp_speed_mm_s", d.max_tcp_speed, 1e-3, 0.0, 10000.0, True),
+    )
+
+
+def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
+    s = "process"
+    _check_keys(
+        ctx,
+        s,
+        t,
+        {
+            "standoff_mm",
+            "approach_height_mm",
+            "approach_speed_mm_s",
+            "min_bead_speed_mm_s",
+            "smoothing_length_mm",
+        },
+    )
+    d = ProcessConfig()
+    return ProcessConfig(
+        standoff=_number(ctx, f"{s}.standoff_mm", t.get("standoff_mm", d.standoff * 1e3), lo=0.0, hi=100.0)
+        * 1e-3,
+        approach_height=_number(
+            ctx,
+            f"{s}.approach_height_mm",
+            t.get("approach_height_mm", d.approach_height * 1e3),
+            lo=0.0,
+            hi=1000.0,
+            lo_open=True,
+        )
+        * 1e-3,
+        approach_speed=_number(
+            ctx,
+            f"{s}.approach_speed_mm_s",
+            t.get("approach_speed_mm_s", d.approach_speed * 1e3),
+            lo=0.0,
+            hi=5000.0,
+            lo_open=True,
+        )
+        * 1e-3,
+        min_bead_speed=_number(
+            ctx,
+            f"{s}.min_bead_speed_mm_s",
+            t.get("min_bead_speed_mm_s", d.min_bead_speed * 1e3),
+            lo=0.0,
+            hi=1000.0,
+            lo_open=True,
+        )
+        * 1e-3,
+        smoothing_length=_number(
+            ctx,
+            f"{s}.smoothing_length_mm",
+            t.get("smoothing_length_mm", d.smoothing_length * 1e3),
+            lo=0.0,
+            hi=1000.0,
+        )
+        * 1e-3,
+    )
+
+
+def _parse_environment(ctx: _Ctx, items: Any) -> tuple[EnvironmentObject, ...]:
+    if not isinstance(items, list):
+        raise ctx.fail("environment", "expected an array of tables ([[environment]])")
+    out = []
+    names: set[str] = set()
+    for i, t in enumerate(items):
+        s = f"environment[{i}]"
+        t = _table(ctx, s, t)
+        _check_keys(
+            ctx,
+            s,
+            t,
+            {"name", "kind", "size_mm", "radius_mm", "length_mm", "mesh", "mesh_unit", "xyz_mm", "rpy_deg"},
+        )
+        name = _string(ctx, f"{s}.name", t.get("name", f"object{i}"))
+        if name in names:
+            raise ctx.fail(f"{s}.name", f"duplicate object name {name!r}")
+        names.add(name)
+        kind = _string(
+            ctx,
+            f"{s}.kind",
+            t.get("kind", "mesh" if "mesh" in t else "box"),
+            ("box", "cylinder", "sphere", "mesh"),
+        )
+        size: tuple[float, ...] = ()
+        mesh = None
+
+        def pos(key: str, s: str = s, t: Mapping[str, Any] = t) -> float:
+            return _number(ctx, f"{s}.{key}", t.get(key), lo=0.0, hi=1e5, lo_open=True) * 1e-3
+
+        if kind == "box":
+            v = _vector(ctx, f"{s}.size_mm", t.get("size_mm"), 3)
+            if np.any(v <= 0):
+                raise ctx.fail(f"{s}.size_mm", "every edge must be positive")
+            size = tuple(float(x) * 1e-3 for x in v)
+        elif kind == "cylinder":
+            size = (pos("radius_mm"), pos("length_mm"))
+        elif kind == "sphere":
+            size = (pos("radius_mm"),)
+        else:
+            if "mesh" not in t:
+                raise ctx.fail(f"{s}.mesh", "missing (required with kind = 'mesh')")
+            mesh = _file(ctx, f"{s}.mesh", t["mesh"])
+        unit = _LENGTH_UNITS[_string(ctx, f"{s}.mesh_unit", t.get("mesh_unit", "mm"), tuple(_LENGTH_UNITS))]
+        T = _pose(ctx, s, t, "")
+        out.append(
+            EnvironmentObject(
+                name=name,
+                kind=kind,
+                size=size,
+                mesh=mesh,
+                mesh_unit_m=unit,
+                T_world_object=np.eye(4) if T is None else T,
+            )
+        )
+    return tuple(out)
+
+
+def _parse_adjustments(ctx: _Ctx, t: Mapping[str, Any]) -> Adjustments:
+    s = "adjustments"
+    _check_keys(ctx, s, t, {"speed_scale", "work_offset_deg", "travel_offset_deg", "range"})
+    ranges = []
+    items = t.get("range", [])
+    if not isinstance(items, list):
+        raise ctx.fail(f"{s}.range", "expected an array of tables ([[adjustments.range]])")
+    for i, r in enumerate(items):
+        rs = f"{s}.range[{i}]"
+        r = _table(ctx, rs, r)
+        _check_keys(
+            ctx,
+            rs,
+            r,
+            {
+                "bead",
+                "s_from_mm",
+                "s_to_mm",
+                "speed_scale",
+                "work_offset_deg",
+                "travel_offset_deg",
+                "spin_deg",
+            },
+        )
+        s_from = _number(ctx, f"{rs}.s_from_mm", r.get("s_from_mm", 0.0), lo=0.0) * 1e-3
+        s_to = _number(ctx, f"{rs}.s_to_mm", r["s_to_mm"], lo=0.0) * 1e-3 if "s_to_mm" in r else math.inf
+        if s_to <= s_from:
+            raise ctx.fail(f"{rs}.s_to_mm", "must exceed s_from_mm")
+        ranges.append(
+            RangeAdjustment(
+                bead=_integer(ctx, f"{rs}.bead", r["bead"], 0, 10000) if "bead" in r else None,
+                s_from=s_from,
+                s_to=s_to,
+                speed_scale=_number(
+                    ctx, f"{rs}.speed_scale", r.get("speed_scale", 1.0), lo=0.0, hi=10.0, lo_open=True
+                ),
+                work_offset=math.radians(
+                    _number(ctx, f"{rs}.work_offset_deg", r.get("work_offset_deg", 0.0), lo=-60.0, hi=60.0)
+                ),
+                travel_offset=math.radians(
+                    _number(
+                        ctx, f"{rs}.travel_offset_deg", r.get("travel_offset_deg", 0.0), lo=-60.0, hi=60.0
+                    )
+                ),
+                spin=math.radians(_number(ctx, f"{rs}.spin_deg", r["spin_deg"], lo=-360.0, hi=360.0))
+                if "spin_deg" in r
+                else None,
+            )
+        )
+    return Adjustments(
+        speed_scale=_number(
+            ctx, f"{s}.speed_scale", t.get("speed_scale", 1.0), lo=0.0, hi=10.0, lo_open=True
+        ),
+        work_offset=math.radians(
+            _number(ctx, f"{s}.work_offset_deg", t.get("work_offset_deg", 0.0), lo=-60.0, hi=60.0)
+        ),
+        travel_offset=math.radians(
+            _number(ctx, f"{s}.travel_offset_deg", t.get("travel_offset_deg", 0.0), lo=-60.0, hi=60.0)
+        ),
+        ranges=tuple(ranges),
+    )
+
+
+_SECTIONS: dict[str, Callable[[_Ctx, Any], Any]] = {
+    "robot": _parse_robot,
+    "tool": _parse_tool,
+    "workpiece": _parse_workpiece,
+    "tracker": _parse_tracker,
+    "io": _parse_io,
+    "controller": _parse_controller,
+    "limits": _parse_limits,
+    "process": _parse_process,
+    "adjustments": _parse_adjustments,
+}
+
+
+def cell_from_dict(data: Mapping[str, Any], path: str | os.PathLike[str] | None = None) -> Cell:
+    """Validate a cell given as a dict (the parsed TOML) and convert it to SI.
+
+    Parameters
+    ----------
+    data : mapping
+        The TOML document as a dict.
+    path : path-like, optional
+        The file it came from: named in errors, and the base of relative file names.
+
+    Raises
+    ------
+    InputError
+        For an unknown key, a missing required section or key, or a bad value (naming the key and file).
+    """
+    ctx = _Ctx(None if path is None else Path(path).resolve())
+    _check_keys(ctx, "", data, {"name", "environment", *_SECTIONS})
+    for required in ("tool", "workpiece"):
+        if required not in data:
+            raise ctx.fail(required, f"missing section [{required}]")
+    kwargs: dict[str, Any] = {}
+    for name, parse in _SECTIONS.items():
+        if name in data:
+            kwargs[name] = parse(ctx, _table(ctx, name, data[name]))
+    if "environment" in data:
+        kwargs["environment"] = _parse_environment(ctx, data["environment"])
+    cell_name = _string(ctx, "name", data.get("name", ctx.path.stem if ctx.path else "cell"))
+    return Cell(name=cell_name, path=ctx.path, **kwargs)
+
+
+def load_cell(
+    path: str | os.PathLike[str] | None = None, *, overrides: Mapping[str, Any] | None = None
+) -> Cell:
+    """Read and validate a cell TOML file.
+
+    Parameters
+    ----------
+    path : path-like, optional
+        The TOML file; the bundled example cell when omitted.
+    overrides : mapping, optional
+        Sections or keys merged over the file's content before validation (e.g. from the command line:
+        ``{"adjustments": {"speed_scale": 0.8}}``).
+
+    Returns
+    -------
+    Cell
+
+    Raises
+    ------
+    InputError
+        The file is missing, not TOML, or has an unknown key or a bad value (the message names both).
+    """
+    p = Path(path) if path is not None else example_cell_path()
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise InputError("cell file not found", path=p) from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", path=p) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        line = getattr(exc, "lineno", None)
+        raise InputError(f"not valid TOML: {exc}", path=p, line=line) from None
+    if overrides:
+        data = _merge(data, overrides)
+    return cell_from_dict(data, p)
+
+
+def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out

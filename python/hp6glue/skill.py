@@ -1,0 +1,1310 @@
+"""Skill transfer: one demonstration + the CAD bead paths + the cell -> a :class:`ToolPath`.
+
+Positions come from the CAD (the tracker's z error reaches 60 mm); the gun's orientation relative to the
+path (work, travel and spin angles) and the speed along the path come from the worker.
+
+Steps (each a public function, composed by :func:`transfer_skill`):
+
+1. :func:`register_demonstration` -- ``T_work_source``: from a calibration when given, otherwise estimated
+   from the demonstration by a robust point-to-curve alignment of the tip trajectory to the CAD path that
+   trusts the tracker's x/y and discounts its z (a smooth z bias growing with the source-sensor distance is
+   estimated with the pose). Fails clearly when the demonstration does not follow the path.
+2. :func:`associate` -- every sample -> arclength on a bead, monotone in time; the bead's start and end
+   (the gun moving along the path) are told apart from the approach, pauses and lead-out.
+3. :func:`orientation_profile` / :func:`speed_profile` -- the demonstrated gun orientation in the path frame
+   as (work, travel, spin) and the speed along the path, as functions of arclength, smoothed with zero phase.
+4. :func:`reduce_waypoints` -- the fewest waypoints such that MOVL interpolation between them stays within
+   the position tolerance of the CAD path, the angle tolerance of the orientation profile and the speed
+   tolerance of the speed profile.
+5. Approach and retract along the tool axis, gun on/off events with the configured lead and lag.
+
+Frames and angles follow ``docs/conventions.md``: path frame P = (t, -n x t, -n); ``R_P_T = Ry(travel) @
+Rx(work) @ Rz(spin)``. This module never imports :mod:`hp6glue.plan`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import gaussian_filter1d, median_filter
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation, Slerp
+
+from .errors import InputError, ValidationError
+
+__all__ = [
+    "BeadAssociation",
+    "BeadInfo",
+    "DensePath",
+    "GunEvent",
+    "PathProfile",
+    "Registration",
+    "ToolPath",
+    "angles_to_matrix",
+    "apply_adjustments",
+    "associate",
+    "dense_path",
+    "matrix_to_angles",
+    "orientation_profile",
+    "path_frames",
+    "reduce_waypoints",
+    "register_demonstration",
+    "speed_profile",
+    "transfer_skill",
+]
+
+Array = NDArray[np.float64]
+
+KIND_APPROACH = "approach"
+KIND_BEAD = "bead"
+KIND_RETRACT = "retract"
+
+
+# ---- angle conventions ----------------------------------------------------------------------------
+
+
+def path_frames(tangents: Array, normals: Array) -> Array:
+    """Rotation of the path frame P in the work frame for each point.
+
+    Parameters
+    ----------
+    tangents, normals : ndarray (N, 3)
+        Unit tangent (direction of travel) and unit surface normal (out of the glass, bead side).
+
+    Returns
+    -------
+    ndarray (N, 3, 3)
+        ``R_W_P`` with columns ``x = t``, ``y = z x x``, ``z = -n`` (the tangent is made orthogonal to n).
+    """
+    n = np.asarray(normals, dtype=np.float64)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    t = np.asarray(tangents, dtype=np.float64)
+    t = t - np.sum(t * n, axis=1, keepdims=True) * n
+    t = t / np.linalg.norm(t, axis=1, keepdims=True)
+    z = -n
+    y = np.cross(z, t)
+    return np.stack([t, y, z], axis=2)
+
+
+def angles_to_matrix(work: Any, travel: Any, spin: Any) -> Array:
+    """``R_P_T = Ry(travel) @ Rx(work) @ Rz(spin)`` for arrays of angles (rad): (N,) -> (N, 3, 3)."""
+    w, tr, sp = (np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in (work, travel, spin))
+    w, tr, sp = np.broadcast_arrays(w, tr, sp)
+    cw, sw, ct, st, cs, ss = np.cos(w), np.sin(w), np.cos(tr), np.sin(tr), np.cos(sp), np.sin(sp)
+    one, zero = np.ones_like(w), np.zeros_like(w)
+    Ry = np.stack(
+        [np.stack([ct, zero, st], -1), np.stack([zero, one, zero], -1), np.stack([-st, zero, ct], -1)], -2
+    )
+    Rx = np.stack(
+        [np.stack([one, zero, zero], -1), np.stack([zero, cw, -sw], -1), np.stack([zero, sw, cw], -1)], -2
+    )
+    Rz = np.stack(
+        [np.stack([cs, -ss, zero], -1), np.stack([ss, cs, zero], -1), np.stack([zero, zero, one], -1)], -2
+    )
+    return Ry @ Rx @ Rz
+
+
+def matrix_to_angles(R_P_T: Array) -> tuple[Array, Array, Array]:
+    """Inverse of :func:`angles_to_matrix`: (N, 3, 3) -> work, travel, spin (rad), each (N,).
+
+    The tool axis ``z = R e_z = (cos w sin a, -sin w, cos w cos a)`` gives work ``w`` and travel ``a``;
+    spin follows from ``Rz(spin) = (Ry(a) Rx(w))^T R``.
+    """
+    R = np.asarray(R_P_T, dtype=np.float64).reshape(-1, 3, 3)
+    z = R[:, :, 2]
+    work = -np.arcsin(np.clip(z[:, 1], -1.0, 1.0))
+    travel = np.arctan2(z[:, 0], z[:, 2])
+    # Rz(spin) = Rx(w)^T Ry(a)^T R; its first column is (cos s, sin s, 0).
+    M = np.swapaxes(angles_to_matrix(work, travel, np.zeros_like(work)), 1, 2) @ R
+    spin = np.arctan2(M[:, 1, 0], M[:, 0, 0])
+    return work, travel, spin
+
+
+# ---- the CAD path, densely sampled -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DensePath:
+    """A bead path resampled at a fine, near-uniform arclength step (the CAD's own vertices kept).
+
+    Attributes
+    ----------
+    bead : int
+        Bead index.
+    s : ndarray (K,)
+        Arclength (m), increasing from 0.
+    points, tangents, normals : ndarray (K, 3)
+        On the glass surface, in the work frame.
+    length : float
+    closed : bool
+    """
+
+    bead: int
+    s: Array
+    points: Array
+    tangents: Array
+    normals: Array
+    length: float
+    closed: bool
+
+    def at(self, s_query: Array) -> tuple[Array, Array, Array]:
+        """Points, unit tangents, unit normals at arclengths (wrapped for closed paths): (Q,) -> 3 x (Q, 3)."""
+        s = np.asarray(s_query, dtype=np.float64)
+        if self.closed:
+            s = np.mod(s, self.length)
+        s = np.clip(s, 0.0, self.length)
+        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
+        ds = self.s[i + 1] - self.s[i]
+        u = np.where(ds > 0, (s - self.s[i]) / np.where(ds > 0, ds, 1.0), 0.0)[:, None]
+        p = self.points[i] * (1 - u) + self.points[i + 1] * u
+        t = self.tangents[i] * (1 - u) + self.tangents[i + 1] * u
+        n = self.normals[i] * (1 - u) + self.normals[i + 1] * u
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        return p, t, n
+
+    def reversed(self) -> DensePath:
+        """The same path travelled the other way."""
+        s = self.length - self.s[::-1]
+        return DensePath(
+            self.bead,
+            s,
+            self.points[::-1].copy(),
+            -self.tangents[::-1],
+            self.normals[::-1].copy(),
+            self.length,
+            self.closed,
+        )
+
+
+def dense_path(bead_path: Any, step: float = 0.001, bead: int | None = None) -> DensePath:
+    """Resample a :class:`hp6glue.cad.BeadPath` (or any object with ``points``, ``tangents``, ``normals``,
+    optional ``s`` and ``closed``) at ``step`` metres, keeping its own vertices so the polyline is exact.
+
+    Parameters
+    ----------
+    bead_path : BeadPath-like
+    step : float
+        Largest arclength step (m).
+    bead : int, optional
+        Index to record (default: ``bead_path.bead`` or 0).
+    """
+    P = np.ascontiguousarray(bead_path.points, dtype=np.float64)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
+        raise InputError(
+            f"bead path: expected at least 2 points of shape (N, 3), got {P.shape}", field="points"
+        )
+    T = np.ascontiguousarray(bead_path.tangents, dtype=np.float64)
+    N = np.ascontiguousarray(bead_path.normals, dtype=np.float64)
+    closed = bool(getattr(bead_path, "closed", False))
+    if closed and np.linalg.norm(P[-1] - P[0]) > 1e-9:
+        P, T, N = np.vstack([P, P[:1]]), np.vstack([T, T[:1]]), np.vstack([N, N[:1]])
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 1e-12])
+    P, T, N = P[keep], T[keep], N[keep]
+    s0 = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    length = float(s0[-1])
+    n_sub = np.maximum(1, np.ceil(np.diff(s0) / step).astype(int))
+    idx = np.repeat(np.arange(len(s0) - 1), n_sub)
+    frac = np.concatenate([np.arange(k) / k for k in n_sub])
+    s = np.concatenate([s0[idx] + frac * np.diff(s0)[idx], [length]])
+    i = np.concatenate([idx, [len(s0) - 2]])
+    u = np.concatenate([frac, [1.0]])[:, None]
+    pts = P[i] * (1 - u) + P[i + 1] * u
+    tan = T[i] * (1 - u) + T[i + 1] * u
+    nor = N[i] * (1 - u) + N[i + 1] * u
+    tan /= np.linalg.norm(tan, axis=1, keepdims=True)
+    nor /= np.linalg.norm(nor, axis=1, keepdims=True)
+    b = int(getattr(bead_path, "bead", 0) if bead is None else bead)
+    return DensePath(b, s, pts, tan, nor, length, closed)
+
+
+# ---- registration ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Registration:
+    """Pose of the tracker source in the work frame and how well the demonstration fits the path.
+
+    Attributes
+    ----------
+    T_work_source : ndarray (4, 4)
+    method : str
+        ``"calibration"`` or ``"automatic"``.
+    residual_xy_rms : float
+        RMS distance (m), across the path in the tracker's trusted x/y, of the samples on the path.
+    residual_z_rms : float
+        RMS of the remaining z residual (m) after the z-bias model.
+    inlier_fraction : float
+        Fraction of the moving samples within the association distance of the path.
+    coverage : float
+        Fraction of the path's length that the demonstration passes over.
+    z_bias : tuple of (power, coefficient)
+        The source-z bias model ``b(d) = sum c_k d**k`` (m, d in m) estimated with the pose.
+    samples : int
+        Samples used.
+    """
+
+    T_work_source: Array
+    method: str
+    residual_xy_rms: float = math.nan
+    residual_z_rms: float = math.nan
+    inlier_fraction: float = math.nan
+    coverage: float = math.nan
+    z_bias: tuple[tuple[int, float], ...] = ()
+    samples: int = 0
+
+    def z_bias_at(self, p_source: Array) -> Array:
+        """The estimated source-z bias (m) at source-frame positions (N, 3) -> (N,)."""
+        d = np.linalg.norm(np.asarray(p_source, dtype=np.float64), axis=1)
+        b = np.zeros(len(d))
+        for k, c in self.z_bias:
+            b += c * d**k
+        return b
+
+    def tip_in_work(self, p_source: Array) -> Array:
+        """Source-frame tip positions (N, 3) -> work frame, with the z bias removed."""
+        p = np.array(p_source, dtype=np.float64, copy=True)
+        p[:, 2] -= self.z_bias_at(p)
+        T = self.T_work_source
+        return p @ T[:3, :3].T + T[:3, 3]
+
+
+def _rotvec_matrix(w: Array) -> Array:
+    return Rotation.from_rotvec(w).as_matrix()
+
+
+def _moving_subsample(t: Array, p: Array, spacing: float, max_samples: int) -> NDArray[np.intp]:
+    """Indices of samples spaced by travelled distance (so pauses do not dominate), at most max_samples."""
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    step = np.minimum(step, 0.05)  # a jump (dropout, glitch) does not count as travel
+    travelled = np.concatenate([[0.0], np.cumsum(step)])
+    total = travelled[-1]
+    if total <= 0:
+        return np.arange(0, len(t), max(1, len(t) // max_samples))
+    n = int(min(max_samples, max(50, total / spacing)))
+    marks = np.linspace(0.0, total, n)
+    idx = np.searchsorted(travelled, marks).clip(0, len(t) - 1)
+    return np.unique(idx)
+
+
+def _path_cloud(paths: Sequence[DensePath], step: float, standoff: float = 0.0) -> tuple[Array, Array]:
+    pts, tans = [], []
+    for dp in paths:
+        k = max(1, round(step / max(np.median(np.diff(dp.s)), 1e-6)))
+        pts.append(dp.points[::k] + standoff * dp.normals[::k])
+        tans.append(dp.tangents[::k])
+    return np.vstack(pts), np.vstack(tans)
+
+
+def _pca_frame(x: Array) -> tuple[Array, Array]:
+    c = x.mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov((x - c).T))
+    E = vecs[:, ::-1]  # largest first
+    if np.linalg.det(E) < 0:
+        E[:, 2] *= -1
+    return c, E
+
+
+def _initial_candidates(p_src: Array, cloud: Array) -> list[Array]:
+    """Candidate ``T_source_work`` from principal axes, every sign choice and yaw steps about the normal."""
+    cs, Es = _pca_frame(p_src)
+    cw, Ew = _pca_frame(cloud)
+    out = []
+    for flip in (1.0, -1.0):
+        for yaw in np.deg2rad(np.arange(0.0, 360.0, 45.0)):
+            c, s = math.cos(yaw), math.sin(yaw)
+            Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+            F = np.diag([1.0, flip, flip])
+            R = Es @ Rz @ F @ Ew.T
+            T = np.eye(4)
+            T[:3, :3] = R
+            T[:3, 3] = cs - R @ cw
+            out.append(T)
+    return out
+
+
+def _skew(v: Array) -> Array:
+    """Cross-product matrices of (N, 3) vectors: (N, 3, 3)."""
+    z = np.zeros(len(v))
+    return np.stack(
+        [
+            np.stack([z, -v[:, 2], v[:, 1]], 1),
+            np.stack([v[:, 2], z, -v[:, 0]], 1),
+            np.stack([-v[:, 1], v[:, 0], z], 1),
+        ],
+        1,
+    )
+
+
+class _Aligner:
+    """Robust point-to-curve alignment of source-frame samples to the work-frame path (z discounted).
+
+    Gauss-Newton ICP with Huber weights (IRLS) and an analytic Jacobian. Parameters ``x = (rotvec, t, k)``
+    of ``T_source_work`` and the z-bias coefficients ``k``.
+    """
+
+    def __init__(
+        self,
+        p_src: Array,
+        cloud: Array,
+        cloud_t: Array,
+        z_weight: float,
+        bias_powers: Sequence[int],
+        f_scale: float,
+        bias_prior: float,
+    ) -> None:
+        self.p = p_src
+        self.d = np.linalg.norm(p_src, axis=1)
+        self.cloud = cloud
+        self.cloud_t = cloud_t
+        self.tree = cKDTree(cloud)
+        self.z_weight = z_weight
+        self.powers = tuple(bias_powers)
+        self.f_scale = f_scale
+        self.bias_prior = bias_prior
+        self.D = (
+            np.stack([self.d**k for k in self.powers], axis=1) if self.powers else np.zeros((len(self.d), 0))
+        )
+
+    def unpack(self, x: Array) -> tuple[Array, Array, Array]:
+        return _rotvec_matrix(x[:3]), x[3:6], x[6:]
+
+    def corrected(self, bias: Array) -> Array:
+        q = self.p.copy()
+        q[:, 2] -= self.D @ bias
+        return q
+
+    def step(self, x: Array) -> tuple[Array, float]:
+        """One re-association and Gauss-Newton step; returns the new x and the robust cost before it."""
+        R, t, bias = self.unpack(x)
+        q = self.corrected(bias)
+        _, i = self.tree.query((q - t) @ R)
+        c, tau = self.cloud[i], self.cloud_t[i]
+        Rc = c @ R.T
+        tr = tau @ R.T
+        P = np.eye(3)[None] - tr[:, :, None] * tr[:, None, :]
+        P[:, 2, :] *= self.z_weight
+        e = np.einsum("nij,nj->ni", P, q - Rc - t)
+        nb = len(bias)
+        J = np.empty((len(q), 3, 6 + nb))
+        J[:, :, :3] = P @ _skew(Rc)
+        J[:, :, 3:6] = -P
+        if nb:
+            J[:, :, 6:] = -P[:, :, 2:3] * self.D[:, None, :]
+        norm = np.linalg.norm(e, axis=1)
+        f = self.f_scale
+        w = np.where(norm <= f, 1.0, f / np.maximum(norm, 1e-300))
+        cost = float(np.sum(np.where(norm <= f, 0.5 * norm**2, f * norm - 0.5 * f * f)))
+        Jw = J * w[:, None, None]
+        H = np.einsum("nki,nkj->ij", Jw, J)
+        g = np.einsum("nki,nk->i", Jw, e)
+        if nb:
+            H[6:, 6:] += self.bias_prior * np.eye(nb)
+            g[6:] += self.bias_prior * bias
+        H[np.diag_indices(6 + nb)] *= 1.0 + 1e-9
+        delta = -np.linalg.solve(H + 1e-12 * np.eye(6 + nb), g)
+        R_new = _rotvec_matrix(delta[:3]) @ R
+        x_new = np.concatenate([Rotation.from_matrix(R_new).as_rotvec(), t + delta[3:6], bias + delta[6:]])
+        return x_new, cost
+
+    def solve(self, x0: Array, iterations: int) -> tuple[Array, float]:
+        x = x0.copy()
+        cost = math.inf
+        for _ in range(iterations * 4):
+            x_new, cost = self.step(x)
+            moved = np.linalg.norm(x_new[:3] - x[:3]) + np.linalg.norm(x_new[3:6] - x[3:6])
+            x = x_new
+            if moved < 1e-8:
+                break
+        return x, cost
+
+
+def _x_from_T(T_source_work: Array, n_bias: int) -> Array:
+    return np.concatenate(
+        [Rotation.from_matrix(T_source_work[:3, :3]).as_rotvec(), T_source_work[:3, 3], np.zeros(n_bias)]
+    )
+
+
+def register_demonstration(
+    t: Array,
+    p_source: Array,
+    paths: Sequence[DensePath],
+    *,
+    T_work_source_init: Array | None = None,
+    z_weight: float = 0.5,
+    bias_powers: Sequence[int] = (1, 2),
+    max_samples: int = 3000,
+    inlier_distance: float = 0.015,
+    max_residual_xy: float = 0.010,
+    min_coverage: float = 0.8,
+    standoff: float = 0.0,
+) -> Registration:
+    """Estimate ``T_work_source`` from the tip trajectory alone (automatic registration).
+
+    The model is ``p_source = T_source_work @ c + e_z * b(|p_source|)``: the tip lies on the CAD path
+    ``c`` (with the worker's lateral wander as noise), and the tracker adds a smooth bias ``b`` along its
+    z axis that grows with the source-sensor distance (``b(d) = sum c_k d**k``, no constant term: the error
+    vanishes at the source). The pose and the bias are found by iteratively re-associated point-to-curve
+    least squares with a soft-L1 loss; the z residual is weighted by ``z_weight`` (the tracker's z is
+    trusted far less than its x/y).
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        Sample times (s).
+    p_source : ndarray (N, 3)
+        Tip positions in the source frame (m).
+    paths : sequence of DensePath
+        The bead paths in the work frame.
+    T_work_source_init : ndarray (4, 4), optional
+        An initial guess (e.g. from the cell's nominal source pose); a global search otherwise.
+    z_weight : float
+        Weight of the source-z residual relative to x/y.
+    bias_powers : sequence of int
+        Powers of the distance in the z-bias model (empty: no bias model).
+    max_samples : int
+        Samples used (spread evenly over the travelled distance).
+    inlier_distance : float
+        Lateral distance (m) within which a sample counts as following the path.
+    max_residual_xy : float
+        Largest accepted RMS lateral residual (m) of the inliers.
+    min_coverage : float
+        Smallest accepted fraction of the path covered by inliers.
+    standoff : float
+        Height (m) of the nozzle tip above the bead line while gluing.
+
+    Raises
+    ------
+    ValidationError
+        When the demonstration does not follow the path (residual, inliers or coverage out of bounds).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    p = np.asarray(p_source, dtype=np.float64)
+    ok = np.isfinite(p).all(axis=1)
+    t, p = t[ok], p[ok]
+    if len(p) < 20:
+        raise ValidationError(f"registration: only {len(p)} valid samples in the demonstration")
+    cloud, cloud_t = _path_cloud(paths, 0.002, standoff)
+    idx = _moving_subsample(t, p, 0.001, max_samples)
+    nb = len(tuple(bias_powers))
+    full = _Aligner(p[idx], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6)
+    rigid = _Aligner(p[idx], cloud, cloud_t, 0.3, (), f_scale=0.01, bias_prior=0.0)
+    if T_work_source_init is not None:
+        starts = [_x_from_T(np.linalg.inv(T_work_source_init), 0)]
+    else:
+        # Global search: a rigid fit (no bias) from each principal-axes candidate on a small subsample.
+        coarse_idx = idx[:: max(1, len(idx) // 300)]
+        coarse = _Aligner(p[coarse_idx], cloud, cloud_t, 0.3, (), f_scale=0.02, bias_prior=0.0)
+        found = sorted(
+            (coarse.solve(_x_from_T(T0, 0), iterations=6)[::-1] for T0 in _initial_candidates(p[idx], cloud)),
+            key=lambda r: r[0],
+        )
+        starts = []
+        for cost, x in found:
+            if cost > 2.0 * found[0][0] + 1e-12:
+                break
+            if all(
+                (Rotation.from_rotvec(x[:3]).inv() * Rotation.from_rotvec(y[:3])).magnitude() > 0.2
+                for y in starts
+            ):
+                starts.append(x)
+    # Refine each start rigidly with a moderate z weight; keep the best (with a symmetry tie-break).
+    refined = []
+    for x0 in starts[:6]:
+        x, cost = rigid.solve(x0, iterations=8)
+        refined.append((cost, x))
+    refined.sort(key=lambda r: r[0])
+    # A symmetric outline fits equally well after a half turn: among near-equal fits, take the one where
+    # the demonstration starts nearest the path's start (the bead start the CAD stage chose).
+    near = [r for r in refined if r[0] <= 1.2 * refined[0][0] + 1e-12]
+    if len(near) > 1:
+        near.sort(key=lambda r: _start_distance(rigid, r[1], p[idx], paths))
+    x = np.concatenate([near[0][1], np.zeros(nb)])
+    # Then with the z-bias model and the small z weight, on the samples that lie on the path (the approach
+    # and lead-out above the glass would pull the height): trimmed, twice.
+    for _ in range(2):
+        R, tr, bias = full.unpack(x)
+        pw = (full.corrected(bias) - tr) @ R
+        _, _, lat, hgt = _lateral(paths, pw)
+        h0 = np.median(hgt)
+        mad = 1.4826 * np.median(np.abs(hgt - h0)) + 1e-4
+        inl = (np.abs(lat) < inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
+        if inl.sum() < 20:
+            break
+        sub = _Aligner(p[idx][inl], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6)
+        x, _ = sub.solve(x, iterations=10)
+    R, tr, bias = full.unpack(x)
+    T_sw = np.eye(4)
+    T_sw[:3, :3] = R
+    T_sw[:3, 3] = tr
+    T_ws = np.linalg.inv(T_sw)
+    reg = Registration(
+        T_ws,
+        "automatic",
+        z_bias=tuple(zip(tuple(bias_powers), map(float, bias), strict=True)),
+        samples=len(idx),
+    )
+    return _score_registration(reg, p, paths, inlier_distance, max_residual_xy, min_coverage, check=True)
+
+
+def _start_distance(al: _Aligner, x: Array, p_src: Array, paths: Sequence[DensePath]) -> float:
+    """Arclength distance (m) from the first on-path sample of the demonstration to its bead's start."""
+    R, t, bias = al.unpack(x)
+    pw = (al.corrected(bias) - t) @ R
+    bead, s, lat, _ = _lateral(paths, pw)
+    on = np.flatnonzero(np.abs(lat) < 0.015)
+    if not len(on):
+        return math.inf
+    dp = paths[int(bead[on[0]])]
+    s0 = float(s[on[0]])
+    return min(s0, dp.length - s0)
+
+
+def _lateral(paths: Sequence[DensePath], p_work: Array) -> tuple[Array, Array, Array, Array]:
+    """Nearest bead, arclength, lateral (across, in the surface) and height offsets of work-frame points.
+
+    The nearest point is searched in the work x/y (the tracker's height is the least trusted coordinate).
+    """
+    offs = np.cumsum([0] + [len(dp.s) for dp in paths])
+    allp = np.vstack([dp.points for dp in paths])
+    tree = cKDTree(allp[:, :2])
+    _, k = tree.query(p_work[:, :2])
+    bead = np.searchsorted(offs, k, side="right") - 1
+    s = np.empty(len(k))
+    lat = np.empty(len(k))
+    hgt = np.empty(len(k))
+    for b, dp in enumerate(paths):
+        m = bead == b
+        if not m.any():
+            continue
+        kk = k[m] - offs[b]
+        d = p_work[m] - dp.points[kk]
+        along = np.sum(d * dp.tangents[kk], axis=1)
+        sb = dp.s[kk] + along
+        sb = np.mod(sb, dp.length) if dp.closed else np.clip(sb, 0.0, dp.length)
+        c, tt, nn = dp.at(sb)
+        d = p_work[m] - c
+        side = np.cross(nn, tt)
+        s[m] = sb
+        lat[m] = np.sum(d * side, axis=1)
+        hgt[m] = np.sum(d * nn, axis=1)
+    return bead, s, lat, hgt
+
+
+def _score_registration(
+    reg: Registration,
+    p_source: Array,
+    paths: Sequence[DensePath],
+    inlier_distance: float,
+    max_residual_xy: float,
+    min_coverage: float,
+    check: bool,
+) -> Registration:
+    idx = _moving_subsample(np.arange(len(p_source), dtype=float), p_source, 0.001, 20000)
+    pw = reg.tip_in_work(p_source[idx])
+    bead, s, lat, hgt = _lateral(paths, pw)
+    inl = np.abs(lat) < inlier_distance
+    frac = float(inl.mean()) if len(inl) else 0.0
+    cov_total, len_total = 0.0, 0.0
+    for b, dp in enumerate(paths):
+        bins = np.zeros(max(1, int(dp.length / 0.005)), bool)
+        sb = s[inl & (bead == b)]
+        bins[np.clip((sb / dp.length * len(bins)).astype(int), 0, len(bins) - 1)] = True
+        cov_total += bins.mean() * dp.length
+        len_total += dp.length
+    coverage = cov_total / len_total
+    rms_xy = float(np.sqrt(np.mean(lat[inl] ** 2))) if inl.any() else math.inf
+    rms_z = float(np.sqrt(np.mean(hgt[inl] ** 2))) if inl.any() else math.inf
+    out = Registration(reg.T_work_source, reg.method, rms_xy, rms_z, frac, coverage, reg.z_bias, reg.samples)
+    if check and (rms_xy > max_residual_xy or coverage < min_coverage):
+        raise ValidationError(
+            f"the demonstration does not follow the bead path: after {reg.method} registration the lateral "
+            f"residual is {rms_xy * 1e3:.1f} mm RMS (limit {max_residual_xy * 1e3:.1f} mm), "
+            f"{frac * 100:.0f} % of the moving samples lie within {inlier_distance * 1e3:.0f} mm of the path, "
+            f"and they cover {coverage * 100:.0f} % of its length (at least {min_coverage * 100:.0f} % needed)"
+        )
+    return out
+
+
+# ---- association -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BeadAssociation:
+    """Which demonstration samples lay the bead, and where along the path.
+
+    Attributes
+    ----------
+    bead : int
+    reversed : bool
+        True when the worker went against the CAD path's direction (the path is then travelled reversed).
+    sample_index : ndarray (M,) int
+        Indices (into the demonstration) of the samples between bead start and end.
+    s : ndarray (M,)
+        Monotone arclength (m) of those samples, unwrapped (may exceed the length on a closed path).
+    t_start, t_end : float
+        Times (s) of the bead's start (the gun starts moving along the path) and end.
+    s_start, s_end : float
+        Arclength at start and end (unwrapped, ``s_end > s_start``).
+    pauses : tuple of (t0, t1)
+        Stops of the gun on the path inside the bead.
+    """
+
+    bead: int
+    reversed: bool
+    sample_index: NDArray[np.intp]
+    s: Array
+    t_start: float
+    t_end: float
+    s_start: float
+    s_end: float
+    pauses: tuple[tuple[float, float], ...] = ()
+
+
+def _robust_rate(t: Array, y: Array, half_window: float) -> Array:
+    """dy/dt by local linear least squares over +-half_window seconds (irregular times allowed)."""
+    lo = np.searchsorted(t, t - half_window, side="left")
+    hi = np.searchsorted(t, t + half_window, side="right")
+    tc = t - t[0]
+    c1 = np.concatenate([[0.0], np.cumsum(tc)])
+    c2 = np.concatenate([[0.0], np.cumsum(tc * tc)])
+    cy = np.concatenate([[0.0], np.cumsum(y)])
+    cty = np.concatenate([[0.0], np.cumsum(tc * y)])
+    m = (hi - lo).astype(np.float64)
+    st, stt, sy, sty = c1[hi] - c1[lo], c2[hi] - c2[lo], cy[hi] - cy[lo], cty[hi] - cty[lo]
+    den = m * stt - st * st
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rate = (m * sty - st * sy) / den
+    rate[~np.isfinite(rate)] = 0.0
+    return rate
+
+
+def associate(
+    t: Array,
+    p_work: Array,
+    paths: Sequence[DensePath],
+    *,
+    lateral_tol: float = 0.015,
+    height_tol: float = 0.04,
+    min_speed: float = 0.005,
+    rate_window: float = 0.1,
+) -> list[BeadAssociation]:
+    """Map samples to arclength, monotonically, and find each bead's start and end.
+
+    A sample is on the path when it lies within ``lateral_tol`` across and ``height_tol`` above/below it.
+    For each bead the longest stretch of on-path samples is taken; its arclength is unwrapped (closed
+    paths), made monotone, and trimmed to where the gun moves along the path faster than ``min_speed``
+    (pauses at start and end, approach and lead-out are excluded). A stretch travelled against the path's
+    direction is reported as ``reversed`` (its arclength is measured on the reversed path).
+
+    Returns
+    -------
+    list of BeadAssociation, in the order the beads were demonstrated.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    bead, s, lat, hgt = _lateral(paths, p_work)
+    on = (np.abs(lat) < lateral_tol) & (np.abs(hgt) < height_tol)
+    out = []
+    dt_med = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    for b, dp in enumerate(paths):
+        m = on & (bead == b)
+        if m.sum() < 10:
+            continue
+        # longest run of on-path samples, tolerating gaps shorter than 0.25 s
+        idx = np.flatnonzero(m)
+        breaks = np.flatnonzero(np.diff(t[idx]) > max(0.25, 5 * dt_med))
+        starts = np.concatenate([[0], breaks + 1])
+        ends = np.concatenate([breaks, [len(idx) - 1]])
+        k = int(np.argmax(t[idx[ends]] - t[idx[starts]]))
+        run = idx[starts[k] : ends[k] + 1]
+        sr = s[run]
+        if dp.closed:
+            sr = np.unwrap(sr, period=dp.length)
+        sr = median_filter(sr, size=5, mode="nearest")
+        rate = _robust_rate(t[run], sr, rate_window)
+        reversed_ = bool(np.sum(rate * np.gradient(t[run])) < 0)
+        if reversed_:
+            sr = dp.length - sr if not dp.closed else -sr
+            rate = -rate
+        sr = np.maximum.accumulate(sr)
+        moving = rate > min_speed
+        if not moving.any():
+            continue
+        first, last = int(np.argmax(moving)), int(len(moving) - 1 - np.argmax(moving[::-1]))
+        sel = run[first : last + 1]
+        ss = sr[first : last + 1]
+        if dp.closed:
+            # start within [-10 mm, L - 10 mm): a worker starting "at" the path start may be just before it
+            ss = ss - math.floor((ss[0] + 0.01) / dp.length) * dp.length
+        # pauses inside the bead: stretches of >= 0.3 s below the speed threshold
+        pauses = []
+        still = ~moving[first : last + 1]
+        if still.any():
+            d = np.diff(np.concatenate([[0], still.astype(int), [0]]))
+            for a, z in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1, strict=True):
+                if t[sel[z]] - t[sel[a]] >= 0.3:
+                    pauses.append((float(t[sel[a]]), float(t[sel[z]])))
+        out.append(
+            BeadAssociation(
+                b,
+                reversed_,
+                sel,
+                ss,
+                float(t[sel[0]]),
+                float(t[sel[-1]]),
+                float(ss[0]),
+                float(ss[-1]),
+                tuple(pauses),
+            )
+        )
+    out.sort(key=lambda a: a.t_start)
+    return out
+
+
+# ---- profiles --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PathProfile:
+    """Demonstrated skill along one bead, on a uniform arclength grid.
+
+    Attributes
+    ----------
+    s : ndarray (K,)
+        Unwrapped arclength (m) from the bead start to its end.
+    work, travel, spin : ndarray (K,)
+        Gun angles relative to the path frame (rad), zero-phase smoothed.
+    speed : ndarray (K,)
+        Demonstrated speed along the path (m/s), zero-phase smoothed.
+    """
+
+    s: Array
+    work: Array
+    travel: Array
+    spin: Array
+    speed: Array
+
+
+def _bin_mean(s_samples: Array, values: Array, grid: Array, use_median: bool = False) -> Array:
+    """Average of the samples falling in each grid cell (centred on grid points); empty cells interpolated."""
+    h = grid[1] - grid[0] if len(grid) > 1 else 1.0
+    k = np.clip(np.round((s_samples - grid[0]) / h).astype(int), 0, len(grid) - 1)
+    out = np.full(len(grid), np.nan)
+    if use_median:
+        order = np.argsort(k, kind="stable")
+        ks, vs = k[order], values[order]
+        uniq, first = np.unique(ks, return_index=True)
+        bounds = np.append(first, len(ks))
+        for j, u in enumerate(uniq):
+            out[u] = np.median(vs[bounds[j] : bounds[j + 1]])
+    else:
+        cnt = np.bincount(k, minlength=len(grid))
+        tot = np.bincount(k, weights=values, minlength=len(grid))
+        with np.errstate(invalid="ignore"):
+            out = tot / cnt
+    good = np.isfinite(out)
+    if not good.any():
+        return np.zeros(len(grid))
+    return np.interp(grid, grid[good], out[good])
+
+
+def orientation_profile(
+    R_work_tcp: Array, assoc: BeadAssociation, path: DensePath, grid: Array, sigma: float
+) -> tuple[Array, Array, Array]:
+    """Demonstrated (work, travel, spin) on ``grid`` (unwrapped arclength), zero-phase Gaussian smoothed.
+
+    Parameters
+    ----------
+    R_work_tcp : ndarray (M, 3, 3)
+        Gun orientation of the bead samples in the work frame.
+    assoc : BeadAssociation
+    path : DensePath
+        Already reversed when ``assoc.reversed``.
+    grid : ndarray (K,)
+        Uniform arclength grid.
+    sigma : float
+        Smoothing standard deviation along the path (m).
+    """
+    _, tt, nn = path.at(assoc.s)
+    R_P_T = np.swapaxes(path_frames(tt, nn), 1, 2) @ R_work_tcp
+    work, travel, spin = matrix_to_angles(R_P_T)
+    spin = np.unwrap(spin)
+    h = grid[1] - grid[0] if len(grid) > 1 else 1.0
+    sig = max(sigma / h, 1e-6)
+    out = []
+    for a in (work, travel, spin):
+        g = _bin_mean(assoc.s, a, grid)
+        out.append(gaussian_filter1d(g, sig, mode="nearest") if sigma > 0 else g)
+    return out[0], out[1], out[2]
+
+
+def speed_profile(
+    t: Array, assoc: BeadAssociation, grid: Array, sigma: float, rate_window: float = 0.1
+) -> Array:
+    """Demonstrated speed along the path (m/s) on ``grid``: robust local-line derivative of s(t), the median
+    per arclength cell, then a zero-phase Gaussian along the path."""
+    ts = t[assoc.sample_index]
+    v = _robust_rate(ts, assoc.s, rate_window)
+    g = _bin_mean(assoc.s, v, grid, use_median=True)
+    h = grid[1] - grid[0] if len(grid) > 1 else 1.0
+    return gaussian_filter1d(g, max(sigma / h, 1e-6), mode="nearest") if sigma > 0 else g
+
+
+# ---- waypoints -------------------------------------------------------------------------------------
+
+
+def _segment_ok(
+    P: Array, R: Rotation, V: Array, i: int, j: int, pos_tol: float, ang_tol: float, speed_tol: float
+) -> bool:
+    """Whether the MOVL from dense point i to j stays within the tolerances at every dense point between."""
+    if j <= i + 1:
+        return True
+    a, b = P[i], P[j]
+    d = b - a
+    L2 = float(d @ d)
+    q = P[i + 1 : j]
+    u = np.clip(((q - a) @ d) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(q))
+    dev = np.linalg.norm(q - (a + u[:, None] * d), axis=1)
+    if dev.max() > pos_tol:
+        return False
+    # MOVL interpolates the orientation in proportion to the travelled fraction
+    slerp = Slerp([0.0, 1.0], R[[i, j]])
+    err = (slerp(u).inv() * R[i + 1 : j]).magnitude()
+    if err.max() > ang_tol:
+        return False
+    seg_v = _segment_speed(P, V, i, j)
+    return bool(np.max(np.abs(V[i : j + 1] - seg_v)) <= speed_tol * seg_v)
+
+
+def _segment_speed(P: Array, V: Array, i: int, j: int) -> float:
+    """The constant speed that takes the same time as the profile over dense points i..j."""
+    ds = np.linalg.norm(np.diff(P[i : j + 1], axis=0), axis=1)
+    vm = 0.5 * (V[i:j] + V[i + 1 : j + 1])
+    time = float(np.sum(ds / np.maximum(vm, 1e-9)))
+    return float(ds.sum() / time) if time > 0 else float(V[i])
+
+
+def reduce_waypoints(
+    P: Array,
+    R_work_tcp: Array,
+    V: Array,
+    *,
+    pos_tol: float,
+    ang_tol: float,
+    speed_tol: float = 0.03,
+    must_keep: Sequence[int] = (),
+) -> NDArray[np.intp]:
+    """The fewest dense-point indices whose MOVL segments stay within the tolerances.
+
+    Greedy farthest reach (exponential then binary search) from each kept point: optimal when a segment
+    that fits implies its sub-segments fit, which holds for the chord, slerp and speed criteria up to
+    rounding.
+
+    Parameters
+    ----------
+    P : ndarray (K, 3)
+        Dense target TCP positions (m).
+    R_work_tcp : ndarray (K, 3, 3)
+        Dense target orientations.
+    V : ndarray (K,)
+        Dense target speeds (m/s).
+    pos_tol, ang_tol : float
+        Position (m) and angle (rad) tolerances.
+    speed_tol : float
+        Relative speed tolerance of a segment's constant speed against the profile.
+    must_keep : sequence of int
+        Dense indices that must be waypoints (gun events, adjustment boundaries).
+
+    Returns
+    -------
+    ndarray (M,) int, increasing, starting at 0 and ending at K - 1.
+    """
+    K = len(P)
+    R = Rotation.from_matrix(R_work_tcp)
+    keep = sorted({int(k) for k in must_keep if 0 < k < K - 1})
+    stops = [*keep, K - 1]
+    out = [0]
+    i = 0
+    for stop in stops:
+        while i < stop:
+            step = 1
+            good = i + 1
+            while True:
+                j = min(i + step, stop)
+                if _segment_ok(P, R, V, i, j, pos_tol, ang_tol, speed_tol):
+                    good = j
+                    if j == stop:
+                        break
+                    step *= 2
+                else:
+                    break
+            if good < stop:
+                lo, hi = good, min(i + step, stop)  # lo fits, hi does not
+                while hi - lo > 1:
+                    mid = (lo + hi) // 2
+                    if _segment_ok(P, R, V, i, mid, pos_tol, ang_tol, speed_tol):
+                        lo = mid
+                    else:
+                        hi = mid
+                good = lo
+            out.append(good)
+            i = good
+    return np.array(out, dtype=np.intp)
+
+
+# ---- the tool path ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GunEvent:
+    """Switch the gun at a waypoint.
+
+    Attributes
+    ----------
+    index : int
+        Waypoint index: the event happens when the robot reaches it (before the next move).
+    on : bool
+    wait : float
+        Dwell (s) after switching (``on``: the on-lead, letting the glue flow) or before switching
+        (``off`` with a positive lag: the robot waits at the end point, then switches off).
+    """
+
+    index: int
+    on: bool
+    wait: float = 0.0
+
+
+@dataclass(frozen=True)
+class BeadInfo:
+    """Where a bead lies in the tool path and what the demonstration showed for it.
+
+    Attributes
+    ----------
+    bead : int
+    first, last : int
+        Waypoint indices of the bead's start and end.
+    s_start, s_end : float
+        Arclength range (m, unwrapped) laid by the robot.
+    t_start, t_end : float
+        Demonstration times (s) of the bead start and end.
+    reversed : bool
+        The demonstration went against the CAD direction.
+    pauses : tuple of (t0, t1)
+    """
+
+    bead: int
+    first: int
+    last: int
+    s_start: float
+    s_end: float
+    t_start: float
+    t_end: float
+    reversed: bool
+    pauses: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class ToolPath:
+    """Tool poses and speeds in the work frame: the skill, ready to plan.
+
+    Attributes
+    ----------
+    T_work_tcp : ndarray (M, 4, 4)
+        Waypoint poses of the TCP (nozzle tip) in the work frame.
+    speed : ndarray (M,)
+        TCP speed (m/s) of the move that arrives at each waypoint (``speed[0]``: the approach speed).
+    kind : tuple of str
+        ``"approach"``, ``"bead"`` or ``"retract"`` per waypoint.
+    bead : ndarray (M,) int
+        Bead index per waypoint.
+    s : ndarray (M,)
+        Arclength (m, unwrapped) per waypoint; NaN for approach and retract.
+    angles : ndarray (M, 3)
+        (work, travel, spin) per waypoint (rad).
+    spin_free : ndarray (M,) bool
+        Whether planning may change the spin (no spin override there).
+    events : tuple of GunEvent
+    beads : tuple of BeadInfo
+    profiles : tuple of (DensePath, PathProfile, ndarray (K, 4, 4))
+        Per bead: the dense path (reversed when demonstrated reversed), the skill profile and the dense
+        target TCP poses (for checks and scoring).
+    registration : Registration
+    notes : tuple of str
+        What skill transfer decided that a person should know.
+    """
+
+    T_work_tcp: Array
+    speed: Array
+    kind: tuple[str, ...]
+    bead: NDArray[np.intp]
+    s: Array
+    angles: Array
+    spin_free: NDArray[np.bool_]
+    events: tuple[GunEvent, ...]
+    beads: tuple[BeadInfo, ...]
+    profiles: tuple[tuple[DensePath, PathProfile, Array], ...]
+    registration: Registration
+    notes: tuple[str, ...] = ()
+    standoff: float = 0.0
+
+    def __len__(self) -> int:
+        return len(self.speed)
+
+    def where(self, i: int) -> str:
+        """A human description of waypoint i, e.g. ``"waypoint 12 (bead 0, s = 123.4 mm)"``."""
+        k = self.kind[i]
+        if k == KIND_BEAD:
+            return f"waypoint {i} (bead {int(self.bead[i])}, s = {self.s[i] * 1e3:.1f} mm)"
+        return f"waypoint {i} ({k} of bead {int(self.bead[i])})"
+
+
+def apply_adjustments(
+    profile: PathProfile, bead: int, adjustments: Any, length: float, closed: bool
+) -> tuple[PathProfile, NDArray[np.bool_], list[float]]:
+    """Apply a cell's :class:`~hp6glue.cell.Adjustments` to a bead's profile.
+
+    Returns
+    -------
+    (PathProfile, spin_free (K,) bool, boundaries)
+        The adjusted profile, where the spin stays free, and the arclengths where adjustments start or
+        end (waypoints are kept there).
+    """
+    work = profile.work + adjustments.work_offset
+    travel = profile.travel + adjustments.travel_offset
+    spin = profile.spin.copy()
+    speed = profile.speed * adjustments.speed_scale
+    free = np.ones(len(profile.s), bool)
+    bounds: list[float] = []
+    s_rel = profile.s - (np.floor(profile.s[0] / length) * length if closed else 0.0)
+    for r in adjustments.ranges:
+        if r.bead is not None and r.bead != bead:
+            continue
+        m = (s_rel >= r.s_from) & (s_rel <= r.s_to)
+        if closed:
+            s_mod = np.mod(profile.s, length)
+            m = (s_mod >= r.s_from) & (s_mod <= r.s_to)
+        if not m.any():
+            continue
+        work[m] += r.work_offset
+        travel[m] += r.travel_offset
+        speed[m] *= r.speed_scale
+        if r.spin is not None:
+            spin[m] = r.spin
+            free[m] = False
+        edges = np.flatnonzero(np.diff(m.astype(int)) != 0)
+        bounds.extend(float(profile.s[e]) for e in edges)
+    return PathProfile(profile.s, work, travel, spin, speed), free, bounds
+
+
+def _demo_arrays(demonstration: Any, T_marker_tip: Array | None) -> tuple[Array, Array, Array]:
+    t = np.asarray(demonstration.t, dtype=np.float64)
+    p = np.asarray(demonstration.position, dtype=np.float64)
+    q = np.asarray(demonstration.quaternion, dtype=np.float64)
+    if t.ndim != 1 or p.shape != (len(t), 3) or q.shape != (len(t), 4):
+        raise InputError(
+            f"demonstration: expected t (N,), position (N, 3), quaternion (N, 4); got {t.shape}, "
+            f"{p.shape}, {q.shape}",
+            field="demonstration",
+        )
+    good = np.isfinite(t) & np.isfinite(p).all(axis=1) & np.isfinite(q).all(axis=1)
+    good &= np.linalg.norm(q, axis=1) > 0.5
+    t, p, q = t[good], p[good], q[good]
+    order = np.argsort(t, kind="stable")
+    t, p, q = t[order], p[order], q[order]
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    t, p, q = t[keep], p[keep], q[keep]
+    if len(t) < 20:
+        raise InputError(f"demonstration: only {len(t)} usable samples", field="demonstration")
+    R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    if T_marker_tip is not None:
+        p = p + R @ T_marker_tip[:3, 3]
+        R = R @ T_marker_tip[:3, :3]
+    return t, p, R
+
+
+def _calibration_T(calibration: Any) -> Array:
+    if calibration is None:
+        raise ValueError("no calibration")
+    T = getattr(calibration, "T_work_source", calibration)
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4):
+        raise InputError(
+            f"calibration: expected a 4x4 T_work_source, got shape {T.shape}", field="calibration"
+        )
+    return T
+
+
+def transfer_skill(
+    demonstration: Any,
+    bead_paths: Sequence[Any],
+    cell: Any,
+    calibration: Any = None,
+    *,
+    speed_tol: float = 0.02,
+    dense_step: float = 0.001,
+) -> ToolPath:
+    """Demonstration + CAD bead paths + cell -> :class:`ToolPath` (poses in the work frame).
+
+    Parameters
+    ----------
+    demonstration : hp6glue.capture.Demonstration
+        ``t (N,)`` s, ``position (N, 3)`` m and ``quaternion (N, 4)`` (w first) in the source frame; tip
+        poses, or marker poses when the cell gives ``tracker.tip_offset_mm``.
+    bead_paths : sequence of hp6glue.cad.BeadPath
+        In the work frame.
+    cell : hp6glue.cell.Cell
+    calibration : optional
+        ``T_work_source`` (4x4) or an object with that attribute; automatic registration otherwise.
+    speed_tol : float
+        Relative tolerance of a MOVL segment's constant speed against the demonstrated profile.
+    dense_step : float
+        Arclength step (m) of the dense target profile.
+
+    Raises
+    ------
+    ValidationError
+        The demonstration does not follow the path, or no bead was demonstrated.
+    """
+    if not bead_paths:
+        raise InputError("no bead path given", field="bead_paths")
+    T_M_T = getattr(getattr(cell, "tracker", None), "T_marker_tip", None)
+    t, p_src, R_src = _demo_arrays(demonstration, T_M_T)
+    paths = [dense_path(bp, dense_step, bead=i) for i, bp in enumerate(bead_paths)]
+    lim, proc, io = cell.limits, cell.process, cell.io
+    notes: list[str] = []
+
+    if calibration is not None:
+        reg = Registration(_calibration_T(calibration), "calibration")
+        reg = _score_registration(reg, p_src, paths, 0.015, 0.010, 0.8, check=True)
+    else:
+        init = None
+        T_F_S = cell.tracker.T_world_source
+        if T_F_S is not None:
+            init = np.linalg.inv(cell.workpiece.T_world_work) @ T_F_S
+        reg = register_demonstration(t, p_src, paths, T_work_source_init=init, standoff=proc.standoff)
+        notes.append(
+            f"automatic registration: lateral residual {reg.residual_xy_rms * 1e3:.2f} mm RMS, "
+            f"z residual {reg.residual_z_rms * 1e3:.1f} mm RMS after the z-bias model, "
+            f"coverage {reg.coverage * 100:.0f} %"
+        )
+    p_work = reg.tip_in_work(p_src)
+    R_work = reg.T_work_source[:3, :3] @ R_src
+
+    assocs = associate(t, p_work, paths, min_speed=proc.min_bead_speed)
+    if not assocs:
+        raise ValidationError("no bead was demonstrated: the gun never moved along a bead path")
+
+    poses, speeds, kinds, beads_idx, s_list, ang_list, free_list = [], [], [], [], [], [], []
+    events: list[GunEvent] = []
+    infos: list[BeadInfo] = []
+    profiles = []
+    for a in assocs:
+        dp = paths[a.bead].reversed() if a.reversed else paths[a.bead]
+        if a.reversed:
+            notes.append(
+                f"bead {a.bead}: demonstrated against the CAD direction; the robot follows the worker"
+            )
+        s0, s1 = a.s_start, a.s_end
+        if dp.closed and s1 - s0 > dp.length * 1.05:
+            s1 = s0 + dp.length * 1.05
+            notes.append(f"bead {a.bead}: the demonstration overlaps its start by more than 5 %; trimmed")
+        if not dp.closed:
+            s0, s1 = max(0.0, s0), min(dp.length, s1)
+        n = max(2, math.ceil((s1 - s0) / dense_step) + 1)
+        grid = np.linspace(s0, s1, n)
+        sel = (a.s >= s0) & (a.s <= s1)
+        a_sel = BeadAssociation(
+            a.bead, a.reversed, a.sample_index[sel], a.s[sel], a.t_start, a.t_end, s0, s1, a.pauses
+        )
+        sigma = proc.smoothing_length / 2
+        work, travel, spin = orientation_profile(R_work[a_sel.sample_index], a_sel, dp, grid, sigma)
+        speed = speed_profile(t, a_sel, grid, sigma)
+        prof = PathProfile(grid, work, travel, spin, speed)
+        prof, free, bounds = apply_adjustments(prof, a.bead, cell.adjustments, dp.length, dp.closed)
+        v = np.clip(prof.speed, proc.min_bead_speed, lim.max_tcp_speed)
+        if np.any(prof.speed > lim.max_tcp_speed):
+            notes.append(
+                f"bead {a.bead}: demonstrated speed up to {prof.speed.max() * 1e3:.0f} mm/s clipped to "
+                f"{lim.max_tcp_speed * 1e3:.0f} mm/s"
+            )
+        pts, tt, nn = dp.at(grid)
+        P = pts + proc.standoff * nn
+        R = path_frames(tt, nn) @ angles_to_matrix(prof.work, prof.travel, prof.spin)
+        T_dense = np.tile(np.eye(4), (n, 1, 1))
+        T_dense[:, :3, :3] = R
+        T_dense[:, :3, 3] = P
+        profiles.append((dp, PathProfile(grid, prof.work, prof.travel, prof.spin, v), T_dense))
+
+        # gun events at exact times along the profile: time from the start at each dense point
+        dts = np.diff(grid) / (0.5 * (v[1:] + v[:-1]))
+        time = np.concatenate([[0.0], np.cumsum(dts)])
+        must = [int(np.argmin(np.abs(grid - b))) for b in bounds]
+        on_k = 0
+        if io.on_lead < 0:
+            on_k = int(np.searchsorted(time, -io.on_lead))
+            must.append(on_k)
+        off_k = n - 1
+        if io.off_lag < 0:
+            off_k = int(np.searchsorted(time, time[-1] + io.off_lag))
+            must.append(off_k)
+        keep = reduce_waypoints(
+            P,
+            R,
+            v,
+            pos_tol=lim.path_position_tol * 0.9,
+            ang_tol=lim.path_angle_tol * 0.9,
+            speed_tol=speed_tol,
+            must_keep=must,
+        )
+        base = sum(len(x) for x in speeds) + 1  # +1: the approach waypoint
+        # segment speeds: time-preserving constant speed over each kept segment
+        seg_v = [_segment_speed(P, v, int(i), int(j)) for i, j in itertools.pairwise(keep)]
+        # approach: back along the tool axis (tool z points into the glass)
+        T_app = T_dense[keep[0]].copy()
+        T_app[:3, 3] -= proc.approach_height * T_app[:3, 2]
+        T_ret = T_dense[keep[-1]].copy()
+        T_ret[:3, 3] -= proc.approach_height * T_ret[:3, 2]
+        wp_T = np.concatenate([T_app[None], T_dense[keep], T_ret[None]])
+        wp_v = np.concatenate([[proc.approach_speed], [proc.approach_speed], seg_v, [proc.approach_speed]])
+        wp_kind = [KIND_APPROACH] + [KIND_BEAD] * len(keep) + [KIND_RETRACT]
+        wp_s = np.concatenate([[np.nan], grid[keep], [np.nan]])
+        wp_ang = np.stack([prof.work[keep], prof.travel[keep], prof.spin[keep]], axis=1)
+        wp_ang = np.concatenate([wp_ang[:1], wp_ang, wp_ang[-1:]])
+        wp_free = np.concatenate([free[keep][:1], free[keep], free[keep][-1:]])
+        first, last = base, base + len(keep) - 1
+        on_wp = first + int(np.searchsorted(keep, on_k))
+        off_wp = first + int(np.searchsorted(keep, off_k))
+        events.append(GunEvent(on_wp, True, max(io.on_lead, 0.0)))
+        events.append(GunEvent(off_wp, False, max(io.off_lag, 0.0)))
+        poses.append(wp_T)
+        speeds.append(wp_v)
+        kinds.extend(wp_kind)
+        beads_idx.append(np.full(len(wp_v), a.bead))
+        s_list.append(wp_s)
+        ang_list.append(wp_ang)
+        free_list.append(wp_free)
+        infos.append(BeadInfo(a.bead, first, last, s0, s1, a.t_start, a.t_end, a.reversed, a.pauses))
+        if a.pauses:
+            notes.append(f"bead {a.bead}: {len(a.pauses)} pause(s) inside the bead were not reproduced")
+    return ToolPath(
+        T_work_tcp=np.concatenate(poses),
+        speed=np.concatenate(speeds),
+        kind=tuple(kinds),
+        bead=np.concatenate(beads_idx).astype(np.intp),
+        s=np.concatenate(s_list),
+        angles=np.concatenate(ang_list),
+        spin_free=np.concatenate(free_list),
+        events=tuple(events),
+        beads=tuple(infos),
+        profiles=tuple(profiles),
+        registration=reg,
+        notes=tuple(notes),
+        standoff=proc.standoff,
+    )
