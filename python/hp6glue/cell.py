@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -954,8 +955,10 @@ def load_cell(
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        line = getattr(exc, "lineno", None)
-        raise InputError(f"not valid TOML: {exc}", path=p, line=line) from None
+        # Python 3.11's tomllib has no lineno attribute; its message ends with "(at line L, column C)"
+        m = re.search(r"at line (\d+), column (\d+)", str(exc))
+        line, col = (int(m.group(1)), int(m.group(2))) if m else (getattr(exc, "lineno", None), None)
+        raise InputError(f"not valid TOML: {exc}", path=p, line=line, column=col) from None
     if overrides:
         data = _merge(data, overrides)
     return cell_from_dict(data, p)

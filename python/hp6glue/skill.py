@@ -221,7 +221,7 @@ def dense_path(bead_path: Any, step: float = 0.001, bead: int | None = None) -> 
     nor = N[i] * (1 - u) + N[i + 1] * u
     tan /= np.linalg.norm(tan, axis=1, keepdims=True)
     nor /= np.linalg.norm(nor, axis=1, keepdims=True)
-    b = int(getattr(bead_path, "bead", 0) if bead is None else bead)
+    b = int(getattr(bead_path, "bead_index", getattr(bead_path, "bead", 0)) if bead is None else bead)
     return DensePath(b, s, pts, tan, nor, length, closed)
 
 
@@ -552,6 +552,50 @@ def register_demonstration(
         samples=len(idx),
     )
     return _score_registration(reg, p, paths, inlier_distance, max_residual_xy, min_coverage, check=True)
+
+
+def _bias_for_calibration(
+    T_work_source: Array,
+    p_source: Array,
+    paths: Sequence[DensePath],
+    standoff: float,
+    bias_powers: Sequence[int] = (1, 2),
+) -> Registration:
+    """The tracker's z-bias model with the pose fixed by a calibration (robust linear least squares).
+
+    The pose is not changed; the bias only serves to tell the approach above the glass from the bead.
+    """
+    idx = _moving_subsample(np.arange(len(p_source), dtype=float), p_source, 0.001, 5000)
+    p = p_source[idx]
+    T_sw = np.linalg.inv(T_work_source)
+    bias = np.zeros(len(tuple(bias_powers)))
+    d = np.linalg.norm(p, axis=1)
+    D = np.stack([d**k for k in bias_powers], axis=1)
+    for _ in range(3):
+        q = p.copy()
+        q[:, 2] -= D @ bias
+        pw = q @ T_work_source[:3, :3].T + T_work_source[:3, 3]
+        bead, s, lat, _ = _lateral(paths, pw)
+        c = np.empty_like(pw)
+        for b, dp in enumerate(paths):
+            m = bead == b
+            if m.any():
+                cc, _, nn = dp.at(s[m])
+                c[m] = cc + standoff * nn
+        dz = p[:, 2] - (c @ T_sw[:3, :3].T + T_sw[:3, 3])[:, 2]
+        inl = np.abs(lat) < 0.015
+        if inl.sum() < 20:
+            break
+        r = dz[inl] - D[inl] @ bias
+        w = 1.0 / np.maximum(np.abs(r - np.median(r)), 0.005)  # IRLS toward L1: the approach is an outlier
+        A = D[inl] * w[:, None]
+        bias = np.linalg.lstsq(A, dz[inl] * w, rcond=None)[0]
+    return Registration(
+        T_work_source,
+        "calibration",
+        z_bias=tuple(zip(tuple(bias_powers), map(float, bias), strict=True)),
+        samples=len(idx),
+    )
 
 
 def _start_distance(al: _Aligner, x: Array, p_src: Array, paths: Sequence[DensePath]) -> float:
@@ -1181,7 +1225,7 @@ def transfer_skill(
     notes: list[str] = []
 
     if calibration is not None:
-        reg = Registration(_calibration_T(calibration), "calibration")
+        reg = _bias_for_calibration(_calibration_T(calibration), p_src, paths, proc.standoff)
         reg = _score_registration(reg, p_src, paths, 0.015, 0.010, 0.8, check=True)
     else:
         init = None
