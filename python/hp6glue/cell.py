@@ -169,8 +169,8 @@ class TrackerConfig:
     pivot : Path or None
         Pivot-calibration file giving the tip offset in the marker frame.
     T_marker_tip : ndarray (4, 4) or None
-        Tip in the marker frame (``T_M_T``) when the demonstration gives marker poses; None when the
-        recording already gives tip poses.
+        Tool frame at the nozzle tip in the marker frame (``T_M_T``: ``tip_offset_mm`` and ``tip_rpy_deg``),
+        used when no calibration file gives it; None when the recording already gives tip poses.
     units : str
         Position unit of the recordings: ``"in"``, ``"cm"``, ``"mm"`` or ``"m"``.
     """
@@ -561,12 +561,23 @@ def _parse_workpiece(ctx: _Ctx, t: Mapping[str, Any]) -> WorkpieceConfig:
 def _parse_tracker(ctx: _Ctx, t: Mapping[str, Any]) -> TrackerConfig:
     s = "tracker"
     _check_keys(
-        ctx, s, t, {"source_xyz_mm", "source_rpy_deg", "calibration", "pivot", "tip_offset_mm", "units"}
+        ctx,
+        s,
+        t,
+        {"source_xyz_mm", "source_rpy_deg", "calibration", "pivot", "tip_offset_mm", "tip_rpy_deg", "units"},
     )
     tip = None
-    if "tip_offset_mm" in t:
-        tip = np.eye(4)
-        tip[:3, 3] = _vector(ctx, f"{s}.tip_offset_mm", t["tip_offset_mm"], 3) * 1e-3
+    if "tip_offset_mm" in t or "tip_rpy_deg" in t:
+        # T_marker_tip: the nozzle tip (tool frame) in the sensor frame, from the gun's design or a calibration
+        tip = _pose(
+            ctx,
+            s,
+            {
+                "tip_xyz_mm": t.get("tip_offset_mm", [0.0, 0.0, 0.0]),
+                "tip_rpy_deg": t.get("tip_rpy_deg", [0.0, 0.0, 0.0]),
+            },
+            "tip_",
+        )
     return TrackerConfig(
         T_world_source=_pose(ctx, s, t, "source_"),
         calibration=_file(ctx, f"{s}.calibration", t["calibration"]) if "calibration" in t else None,

@@ -260,18 +260,21 @@ class Registration:
     z_bias: tuple[tuple[int, float], ...] = ()
     samples: int = 0
 
-    def z_bias_at(self, p_source: Array) -> Array:
-        """The estimated source-z bias (m) at source-frame positions (N, 3) -> (N,)."""
-        d = np.linalg.norm(np.asarray(p_source, dtype=np.float64), axis=1)
+    def z_bias_at(self, p_sensor: Array) -> Array:
+        """The estimated source-z bias (m) at source-frame sensor positions (N, 3) -> (N,)."""
+        d = np.linalg.norm(np.asarray(p_sensor, dtype=np.float64), axis=1)
         b = np.zeros(len(d))
         for k, c in self.z_bias:
             b += c * d**k
         return b
 
-    def tip_in_work(self, p_source: Array) -> Array:
-        """Source-frame tip positions (N, 3) -> work frame, with the z bias removed."""
+    def tip_in_work(self, p_source: Array, p_sensor: Array | None = None) -> Array:
+        """Source-frame tip positions (N, 3) -> work frame, with the z bias removed.
+
+        ``p_sensor``: the sensor (marker) positions the bias depends on (default: the tip positions).
+        """
         p = np.array(p_source, dtype=np.float64, copy=True)
-        p[:, 2] -= self.z_bias_at(p)
+        p[:, 2] -= self.z_bias_at(p if p_sensor is None else p_sensor)
         T = self.T_work_source
         return p @ T[:3, :3].T + T[:3, 3]
 
@@ -359,9 +362,10 @@ class _Aligner:
         bias_powers: Sequence[int],
         f_scale: float,
         bias_prior: float,
+        distance: Array | None = None,
     ) -> None:
         self.p = p_src
-        self.d = np.linalg.norm(p_src, axis=1)
+        self.d = np.linalg.norm(p_src, axis=1) if distance is None else distance
         self.cloud = cloud
         self.cloud_t = cloud_t
         self.tree = cKDTree(cloud)
@@ -445,6 +449,7 @@ def register_demonstration(
     max_residual_xy: float = 0.010,
     min_coverage: float = 0.8,
     standoff: float = 0.0,
+    p_sensor: Array | None = None,
 ) -> Registration:
     """Estimate ``T_work_source`` from the tip trajectory alone (automatic registration).
 
@@ -479,6 +484,9 @@ def register_demonstration(
         Smallest accepted fraction of the path covered by inliers.
     standoff : float
         Height (m) of the nozzle tip above the bead line while gluing.
+    p_sensor : ndarray (N, 3), optional
+        Sensor (marker) positions in the source frame: the z error grows with their distance from the
+        source (default: the tip positions).
 
     Raises
     ------
@@ -487,14 +495,18 @@ def register_demonstration(
     """
     t = np.asarray(t, dtype=np.float64)
     p = np.asarray(p_source, dtype=np.float64)
-    ok = np.isfinite(p).all(axis=1)
-    t, p = t[ok], p[ok]
+    ps = p if p_sensor is None else np.asarray(p_sensor, dtype=np.float64)
+    ok = np.isfinite(p).all(axis=1) & np.isfinite(ps).all(axis=1)
+    t, p, ps = t[ok], p[ok], ps[ok]
+    dist = np.linalg.norm(ps, axis=1)
     if len(p) < 20:
         raise ValidationError(f"registration: only {len(p)} valid samples in the demonstration")
     cloud, cloud_t = _path_cloud(paths, 0.002, standoff)
     idx = _moving_subsample(t, p, 0.001, max_samples)
     nb = len(tuple(bias_powers))
-    full = _Aligner(p[idx], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6)
+    full = _Aligner(
+        p[idx], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6, distance=dist[idx]
+    )
     rigid = _Aligner(p[idx], cloud, cloud_t, 0.3, (), f_scale=0.01, bias_prior=0.0)
     if T_work_source_init is not None:
         starts = [_x_from_T(np.linalg.inv(T_work_source_init), 0)]
@@ -538,7 +550,16 @@ def register_demonstration(
         inl = (np.abs(lat) < inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
         if inl.sum() < 20:
             break
-        sub = _Aligner(p[idx][inl], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6)
+        sub = _Aligner(
+            p[idx][inl],
+            cloud,
+            cloud_t,
+            z_weight,
+            bias_powers,
+            f_scale=0.005,
+            bias_prior=1e-6,
+            distance=dist[idx][inl],
+        )
         x, _ = sub.solve(x, iterations=10)
     R, tr, bias = full.unpack(x)
     T_sw = np.eye(4)
@@ -551,7 +572,9 @@ def register_demonstration(
         z_bias=tuple(zip(tuple(bias_powers), map(float, bias), strict=True)),
         samples=len(idx),
     )
-    return _score_registration(reg, p, paths, inlier_distance, max_residual_xy, min_coverage, check=True)
+    return _score_registration(
+        reg, p, paths, inlier_distance, max_residual_xy, min_coverage, check=True, p_sensor=ps
+    )
 
 
 def _bias_for_calibration(
@@ -560,6 +583,7 @@ def _bias_for_calibration(
     paths: Sequence[DensePath],
     standoff: float,
     bias_powers: Sequence[int] = (1, 2),
+    p_sensor: Array | None = None,
 ) -> Registration:
     """The tracker's z-bias model with the pose fixed by a calibration (robust linear least squares).
 
@@ -569,7 +593,7 @@ def _bias_for_calibration(
     p = p_source[idx]
     T_sw = np.linalg.inv(T_work_source)
     bias = np.zeros(len(tuple(bias_powers)))
-    d = np.linalg.norm(p, axis=1)
+    d = np.linalg.norm(p if p_sensor is None else p_sensor[idx], axis=1)
     D = np.stack([d**k for k in bias_powers], axis=1)
     for _ in range(3):
         q = p.copy()
@@ -650,9 +674,10 @@ def _score_registration(
     max_residual_xy: float,
     min_coverage: float,
     check: bool,
+    p_sensor: Array | None = None,
 ) -> Registration:
     idx = _moving_subsample(np.arange(len(p_source), dtype=float), p_source, 0.001, 20000)
-    pw = reg.tip_in_work(p_source[idx])
+    pw = reg.tip_in_work(p_source[idx], None if p_sensor is None else p_sensor[idx])
     bead, s, lat, hgt = _lateral(paths, pw)
     inl = np.abs(lat) < inlier_distance
     frac = float(inl.mean()) if len(inl) else 0.0
@@ -699,6 +724,8 @@ class BeadAssociation:
         Arclength at start and end (unwrapped, ``s_end > s_start``).
     pauses : tuple of (t0, t1)
         Stops of the gun on the path inside the bead.
+    s_raw : ndarray (M,) or None
+        The arclength before it was made monotone (unbiased, for the speed derivative).
     """
 
     bead: int
@@ -710,6 +737,7 @@ class BeadAssociation:
     s_start: float
     s_end: float
     pauses: tuple[tuple[float, float], ...] = ()
+    s_raw: Array | None = None
 
 
 def _robust_rate(t: Array, y: Array, half_window: float) -> Array:
@@ -777,6 +805,7 @@ def associate(
         if reversed_:
             sr = dp.length - sr if not dp.closed else -sr
             rate = -rate
+        s_raw = sr.copy()
         sr = np.maximum.accumulate(sr)
         moving = rate > min_speed
         if not moving.any():
@@ -784,9 +813,11 @@ def associate(
         first, last = int(np.argmax(moving)), int(len(moving) - 1 - np.argmax(moving[::-1]))
         sel = run[first : last + 1]
         ss = sr[first : last + 1]
+        ss_raw = s_raw[first : last + 1]
         if dp.closed:
             # start within [-10 mm, L - 10 mm): a worker starting "at" the path start may be just before it
-            ss = ss - math.floor((ss[0] + 0.01) / dp.length) * dp.length
+            shift = math.floor((ss[0] + 0.01) / dp.length) * dp.length
+            ss, ss_raw = ss - shift, ss_raw - shift
         # pauses inside the bead: stretches of >= 0.3 s below the speed threshold
         pauses = []
         still = ~moving[first : last + 1]
@@ -806,6 +837,7 @@ def associate(
                 float(ss[0]),
                 float(ss[-1]),
                 tuple(pauses),
+                ss_raw,
             )
         )
     out.sort(key=lambda a: a.t_start)
@@ -890,15 +922,41 @@ def orientation_profile(
 
 
 def speed_profile(
-    t: Array, assoc: BeadAssociation, grid: Array, sigma: float, rate_window: float = 0.1
+    t: Array,
+    assoc: BeadAssociation,
+    grid: Array,
+    sigma: float,
+    rate_window: float = 0.06,
+    p_work: Array | None = None,
+    time_scale: float = 0.15,
 ) -> Array:
-    """Demonstrated speed along the path (m/s) on ``grid``: robust local-line derivative of s(t), the median
-    per arclength cell, then a zero-phase Gaussian along the path."""
+    """Demonstrated speed (m/s) on ``grid``: a robust local-line derivative, the median per arclength cell,
+    then a zero-phase Gaussian along the path.
+
+    With ``p_work`` (the tip positions, (N, 3)), the speed is that of the tip itself (the bead is laid at the
+    tip's speed, including the hand's small lateral motion); otherwise the rate of the arclength.
+    The smoothing width along the path is ``speed * time_scale``, at most ``sigma``.
+    """
     ts = t[assoc.sample_index]
-    v = _robust_rate(ts, assoc.s, rate_window)
+    if p_work is not None:
+        p = p_work[assoc.sample_index]
+        vel = np.stack([_robust_rate(ts, p[:, k], rate_window) for k in range(3)], axis=1)
+        v = np.linalg.norm(vel, axis=1)
+    else:
+        v = _robust_rate(ts, assoc.s if assoc.s_raw is None else assoc.s_raw, rate_window)
     g = _bin_mean(assoc.s, v, grid, use_median=True)
     h = grid[1] - grid[0] if len(grid) > 1 else 1.0
-    return gaussian_filter1d(g, max(sigma / h, 1e-6), mode="nearest") if sigma > 0 else g
+    if sigma <= 0:
+        return g
+    # Smooth over a fixed *time* (the hand's dynamics), i.e. a width along the path proportional to the speed:
+    # slow stretches (the start ramp, tight corners) keep their detail. Blend of a few Gaussian widths.
+    widths = np.geomspace(min(h, sigma), sigma, 5)
+    sm = np.stack([gaussian_filter1d(g, w / h, mode="nearest") for w in widths])
+    want = np.clip(sm[0] * time_scale, widths[0], widths[-1])
+    k = np.clip(np.searchsorted(widths, want) - 1, 0, len(widths) - 2)
+    u = (np.log(want) - np.log(widths[k])) / (np.log(widths[k + 1]) - np.log(widths[k]))
+    cols = np.arange(len(g))
+    return sm[k, cols] * (1 - u) + sm[k + 1, cols] * u
 
 
 # ---- waypoints -------------------------------------------------------------------------------------
@@ -1147,18 +1205,22 @@ def apply_adjustments(
     return PathProfile(profile.s, work, travel, spin, speed), free, bounds
 
 
-def _demo_arrays(demonstration: Any, T_marker_tip: Array | None) -> tuple[Array, Array, Array]:
+def _demo_arrays(demonstration: Any, T_marker_tip: Array | None) -> tuple[Array, Array, Array, Array]:
+    """Time, tip position, tip orientation and sensor position (for the distance-dependent error), cleaned."""
     t = np.asarray(demonstration.t, dtype=np.float64)
     p = np.asarray(demonstration.position, dtype=np.float64)
     q = np.asarray(demonstration.quaternion, dtype=np.float64)
     if t.ndim != 1 or p.shape != (len(t), 3) or q.shape != (len(t), 4):
         raise InputError(
-            f"demonstration: expected t (N,), position (N, 3), quaternion (N, 4); got {t.shape}, "
-            f"{p.shape}, {q.shape}",
+            f"demonstration: expected t (N,), position (N, 3), quaternion (N, 4); got {t.shape}, {p.shape}, {q.shape}",
             field="demonstration",
         )
     good = np.isfinite(t) & np.isfinite(p).all(axis=1) & np.isfinite(q).all(axis=1)
     good &= np.linalg.norm(q, axis=1) > 0.5
+    flags = getattr(demonstration, "flags", None)
+    if flags is not None and np.shape(flags) == t.shape:
+        # out of the tracker's map or a device error: the pose is not trusted
+        good &= (np.asarray(flags).astype(np.int64) & (4 | 8)) == 0
     t, p, q = t[good], p[good], q[good]
     order = np.argsort(t, kind="stable")
     t, p, q = t[order], p[order], q[order]
@@ -1167,10 +1229,11 @@ def _demo_arrays(demonstration: Any, T_marker_tip: Array | None) -> tuple[Array,
     if len(t) < 20:
         raise InputError(f"demonstration: only {len(t)} usable samples", field="demonstration")
     R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    sensor = p.copy()
     if T_marker_tip is not None:
         p = p + R @ T_marker_tip[:3, 3]
         R = R @ T_marker_tip[:3, :3]
-    return t, p, R
+    return t, p, R, sensor
 
 
 def _calibration_T(calibration: Any) -> Array:
@@ -1218,27 +1281,37 @@ def transfer_skill(
     """
     if not bead_paths:
         raise InputError("no bead path given", field="bead_paths")
-    T_M_T = getattr(getattr(cell, "tracker", None), "T_marker_tip", None)
-    t, p_src, R_src = _demo_arrays(demonstration, T_M_T)
+    if calibration is None and cell.tracker.calibration is not None:
+        from .calibrate import Calibration
+
+        calibration = Calibration.load(cell.tracker.calibration)
+    T_M_T = getattr(calibration, "T_marker_tip", None)
+    if T_M_T is None:
+        T_M_T = cell.tracker.T_marker_tip
+    t, p_src, R_src, p_sensor = _demo_arrays(demonstration, T_M_T)
     paths = [dense_path(bp, dense_step, bead=i) for i, bp in enumerate(bead_paths)]
     lim, proc, io = cell.limits, cell.process, cell.io
     notes: list[str] = []
 
-    if calibration is not None:
-        reg = _bias_for_calibration(_calibration_T(calibration), p_src, paths, proc.standoff)
-        reg = _score_registration(reg, p_src, paths, 0.015, 0.010, 0.8, check=True)
+    if calibration is not None and getattr(calibration, "T_work_source", calibration) is not None:
+        reg = _bias_for_calibration(
+            _calibration_T(calibration), p_src, paths, proc.standoff, p_sensor=p_sensor
+        )
+        reg = _score_registration(reg, p_src, paths, 0.015, 0.010, 0.8, check=True, p_sensor=p_sensor)
     else:
         init = None
         T_F_S = cell.tracker.T_world_source
         if T_F_S is not None:
             init = np.linalg.inv(cell.workpiece.T_world_work) @ T_F_S
-        reg = register_demonstration(t, p_src, paths, T_work_source_init=init, standoff=proc.standoff)
+        reg = register_demonstration(
+            t, p_src, paths, T_work_source_init=init, standoff=proc.standoff, p_sensor=p_sensor
+        )
         notes.append(
             f"automatic registration: lateral residual {reg.residual_xy_rms * 1e3:.2f} mm RMS, "
             f"z residual {reg.residual_z_rms * 1e3:.1f} mm RMS after the z-bias model, "
             f"coverage {reg.coverage * 100:.0f} %"
         )
-    p_work = reg.tip_in_work(p_src)
+    p_work = reg.tip_in_work(p_src, p_sensor)
     R_work = reg.T_work_source[:3, :3] @ R_src
 
     assocs = associate(t, p_work, paths, min_speed=proc.min_bead_speed)
@@ -1265,11 +1338,20 @@ def transfer_skill(
         grid = np.linspace(s0, s1, n)
         sel = (a.s >= s0) & (a.s <= s1)
         a_sel = BeadAssociation(
-            a.bead, a.reversed, a.sample_index[sel], a.s[sel], a.t_start, a.t_end, s0, s1, a.pauses
+            a.bead,
+            a.reversed,
+            a.sample_index[sel],
+            a.s[sel],
+            a.t_start,
+            a.t_end,
+            s0,
+            s1,
+            a.pauses,
+            None if a.s_raw is None else a.s_raw[sel],
         )
         sigma = proc.smoothing_length / 2
         work, travel, spin = orientation_profile(R_work[a_sel.sample_index], a_sel, dp, grid, sigma)
-        speed = speed_profile(t, a_sel, grid, sigma)
+        speed = speed_profile(t, a_sel, grid, sigma, rate_window=0.1, p_work=p_work)
         prof = PathProfile(grid, work, travel, spin, speed)
         prof, free, bounds = apply_adjustments(prof, a.bead, cell.adjustments, dp.length, dp.closed)
         v = np.clip(prof.speed, proc.min_bead_speed, lim.max_tcp_speed)

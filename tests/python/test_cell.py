@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hp6glue.cell import cell_from_dict, load_cell, pose_matrix
+from hp6glue.cell import cell_from_dict, example_cell_path, load_cell, pose_matrix
 from hp6glue.errors import InputError
 
 MINIMAL = """
@@ -168,3 +168,22 @@ def test_dict_api_without_file():
     assert cell.path is None
     with pytest.raises(InputError, match="10 mm"):
         cell_from_dict({"tool": {"tcp_xyz_mm": [0, 0, 1]}, "workpiece": {"xyz_mm": [0, 0, 0]}})
+
+
+def test_example_cell_is_a_realistic_layout():
+    cell = load_cell(example_cell_path())
+    assert cell.name == "example"
+    assert cell.workpiece.dxf is not None and cell.workpiece.dxf.is_file()
+    assert cell.workpiece.mesh is not None and cell.workpiece.mesh.is_file()
+    # the glass centre lies within the HP6's comfortable reach (well inside its 1378 mm horizontal reach)
+    centre = cell.T_base_work[:3, 3]
+    assert 0.5 < math.hypot(centre[0], centre[1]) < 1.0
+    assert 0.0 < centre[2] < 0.6
+    names = {o.name for o in cell.environment}
+    assert {"table", "fixture"} <= names
+    table = next(o for o in cell.environment if o.name == "table")
+    fixture = next(o for o in cell.environment if o.name == "fixture")
+    glass_z = cell.workpiece.T_world_work[2, 3]
+    table_top = table.T_world_object[2, 3] + table.size[2] / 2
+    fixture_top = fixture.T_world_object[2, 3] + fixture.size[2] / 2
+    assert table_top < fixture_top < glass_z - 0.0045  # under the glass, below its thickness
