@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.spatial import cKDTree
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from .errors import InputError, ValidationError
 
@@ -280,7 +280,24 @@ class Registration:
 
 
 def _rotvec_matrix(w: Array) -> Array:
-    return Rotation.from_rotvec(w).as_matrix()
+    """Rodrigues: one rotation vector (3,) -> (3, 3) (small and fast: no SciPy object per call)."""
+    a = float(np.linalg.norm(w))
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if a < 1e-12:
+        return np.eye(3) + K
+    return np.eye(3) + math.sin(a) / a * K + (1.0 - math.cos(a)) / (a * a) * (K @ K)
+
+
+def _matrix_rotvec(R: Array) -> Array:
+    """One rotation matrix -> rotation vector (3,), robust near 0 and pi."""
+    c = max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0))
+    a = math.acos(c)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if a < 1e-6:
+        return 0.5 * v
+    if a > math.pi - 1e-4:
+        return Rotation.from_matrix(R).as_rotvec()
+    return a / (2.0 * math.sin(a)) * v
 
 
 def _moving_subsample(t: Array, p: Array, spacing: float, max_samples: int) -> NDArray[np.intp]:
@@ -415,7 +432,7 @@ class _Aligner:
         H[np.diag_indices(6 + nb)] *= 1.0 + 1e-9
         delta = -np.linalg.solve(H + 1e-12 * np.eye(6 + nb), g)
         R_new = _rotvec_matrix(delta[:3]) @ R
-        x_new = np.concatenate([Rotation.from_matrix(R_new).as_rotvec(), t + delta[3:6], bias + delta[6:]])
+        x_new = np.concatenate([_matrix_rotvec(R_new), t + delta[3:6], bias + delta[6:]])
         return x_new, cost
 
     def solve(self, x0: Array, iterations: int) -> tuple[Array, float]:
@@ -425,7 +442,7 @@ class _Aligner:
             x_new, cost = self.step(x)
             moved = np.linalg.norm(x_new[:3] - x[:3]) + np.linalg.norm(x_new[3:6] - x[3:6])
             x = x_new
-            if moved < 1e-8:
+            if moved < 1e-7:
                 break
         return x, cost
 
@@ -443,7 +460,7 @@ def register_demonstration(
     *,
     T_work_source_init: Array | None = None,
     z_weight: float = 0.5,
-    bias_powers: Sequence[int] = (1, 2),
+    bias_powers: Sequence[int] = (2,),
     max_samples: int = 3000,
     inlier_distance: float = 0.015,
     max_residual_xy: float = 0.010,
@@ -512,10 +529,10 @@ def register_demonstration(
         starts = [_x_from_T(np.linalg.inv(T_work_source_init), 0)]
     else:
         # Global search: a rigid fit (no bias) from each principal-axes candidate on a small subsample.
-        coarse_idx = idx[:: max(1, len(idx) // 300)]
+        coarse_idx = idx[:: max(1, len(idx) // 200)]
         coarse = _Aligner(p[coarse_idx], cloud, cloud_t, 0.3, (), f_scale=0.02, bias_prior=0.0)
         found = sorted(
-            (coarse.solve(_x_from_T(T0, 0), iterations=6)[::-1] for T0 in _initial_candidates(p[idx], cloud)),
+            (coarse.solve(_x_from_T(T0, 0), iterations=3)[::-1] for T0 in _initial_candidates(p[idx], cloud)),
             key=lambda r: r[0],
         )
         starts = []
@@ -582,7 +599,7 @@ def _bias_for_calibration(
     p_source: Array,
     paths: Sequence[DensePath],
     standoff: float,
-    bias_powers: Sequence[int] = (1, 2),
+    bias_powers: Sequence[int] = (2,),
     p_sensor: Array | None = None,
 ) -> Registration:
     """The tracker's z-bias model with the pose fixed by a calibration (robust linear least squares).
@@ -767,6 +784,7 @@ def associate(
     height_tol: float = 0.04,
     min_speed: float = 0.005,
     rate_window: float = 0.1,
+    min_travel: float = 0.002,
 ) -> list[BeadAssociation]:
     """Map samples to arclength, monotonically, and find each bead's start and end.
 
@@ -810,7 +828,20 @@ def associate(
         moving = rate > min_speed
         if not moving.any():
             continue
-        first, last = int(np.argmax(moving)), int(len(moving) - 1 - np.argmax(moving[::-1]))
+        # The bead spans the stretches of motion along the path (stops shorter than 0.2 s merged) that
+        # advance at least 4 * min_travel: noise in a pause, or the lift of the lead-in and lead-out, moves
+        # the projected arclength a little and briefly, never that far.
+        tr_ = t[run]
+        mv = np.flatnonzero(moving)
+        gaps = np.flatnonzero(np.diff(tr_[mv]) > 0.2)
+        a_idx = mv[np.concatenate([[0], gaps + 1])]
+        z_idx = mv[np.concatenate([gaps, [len(mv) - 1]])]
+        adv = sr[z_idx] - sr[a_idx]
+        big = np.flatnonzero(adv >= 4 * min_travel)
+        if not len(big):
+            continue
+        # from the first to the last stretch that really advances; stops between them are pauses
+        first, last = int(a_idx[big[0]]), int(z_idx[big[-1]])
         sel = run[first : last + 1]
         ss = sr[first : last + 1]
         ss_raw = s_raw[first : last + 1]
@@ -962,8 +993,46 @@ def speed_profile(
 # ---- waypoints -------------------------------------------------------------------------------------
 
 
+def _quat_of(R: Array) -> Array:
+    """(K, 3, 3) -> unit quaternions (K, 4) ``(x, y, z, w)``, sign-continuous along the sequence."""
+    q = Rotation.from_matrix(R).as_quat()
+    flip = np.concatenate([[False], np.sum(q[1:] * q[:-1], axis=1) < 0])
+    sign = np.where(np.logical_xor.accumulate(flip), -1.0, 1.0)
+    return q * sign[:, None]
+
+
+def _qmul(a: Array, b: Array) -> Array:
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def _slerp_error(Q: Array, i: int, j: int, u: Array) -> Array:
+    """Angle (rad) between slerp(Q[i], Q[j], u) and Q[i+1 : j] (quaternions x, y, z, w)."""
+    qi, qj = Q[i], Q[j]
+    if np.dot(qi, qj) < 0:
+        qj = -qj
+    inv_i = qi * np.array([-1.0, -1.0, -1.0, 1.0])
+    rel = _qmul(inv_i, qj)
+    ang = 2.0 * math.atan2(float(np.linalg.norm(rel[:3])), float(rel[3]))
+    axis = rel[:3] / max(float(np.linalg.norm(rel[:3])), 1e-300)
+    half = 0.5 * ang * u
+    step = np.concatenate([axis[None] * np.sin(half)[:, None], np.cos(half)[:, None]], axis=1)
+    interp = _qmul(np.broadcast_to(qi, step.shape), step)
+    dots = np.abs(np.sum(interp * Q[i + 1 : j], axis=1))
+    return 2.0 * np.arccos(np.clip(dots, -1.0, 1.0))
+
+
 def _segment_ok(
-    P: Array, R: Rotation, V: Array, i: int, j: int, pos_tol: float, ang_tol: float, speed_tol: float
+    P: Array, Q: Array, V: Array, i: int, j: int, pos_tol: float, ang_tol: float, speed_tol: float
 ) -> bool:
     """Whether the MOVL from dense point i to j stays within the tolerances at every dense point between."""
     if j <= i + 1:
@@ -977,9 +1046,7 @@ def _segment_ok(
     if dev.max() > pos_tol:
         return False
     # MOVL interpolates the orientation in proportion to the travelled fraction
-    slerp = Slerp([0.0, 1.0], R[[i, j]])
-    err = (slerp(u).inv() * R[i + 1 : j]).magnitude()
-    if err.max() > ang_tol:
+    if _slerp_error(Q, i, j, u).max() > ang_tol:
         return False
     seg_v = _segment_speed(P, V, i, j)
     return bool(np.max(np.abs(V[i : j + 1] - seg_v)) <= speed_tol * seg_v)
@@ -1029,7 +1096,7 @@ def reduce_waypoints(
     ndarray (M,) int, increasing, starting at 0 and ending at K - 1.
     """
     K = len(P)
-    R = Rotation.from_matrix(R_work_tcp)
+    R = _quat_of(np.asarray(R_work_tcp, dtype=np.float64))
     keep = sorted({int(k) for k in must_keep if 0 < k < K - 1})
     stops = [*keep, K - 1]
     out = [0]

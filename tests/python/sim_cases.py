@@ -1,0 +1,96 @@
+"""Seeded demonstrations from the capture stage's simulator (hp6glue.capture.simulate), for skill/plan tests.
+
+Each case varies the worker's skill (speed, angles), the tracker's placement and the path; the simulator's
+ground truth scores the result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hp6glue import cad, frames
+from hp6glue.capture import simulate as sim
+
+
+@dataclass
+class Demo:
+    """What hp6glue.capture.read_recording gives (marker poses in the source frame), in memory."""
+
+    t: np.ndarray
+    position: np.ndarray
+    quaternion: np.ndarray
+
+
+@dataclass
+class Calib:
+    """The pivot calibration's result (tip in the marker frame); registration stays automatic."""
+
+    T_marker_tip: np.ndarray
+    T_work_source: np.ndarray | None = None
+
+
+@lru_cache(maxsize=1)
+def example_beads():
+    ex = cad.example_window()
+    return tuple(cad.read_bead_path(dxf=ex["dxf"], mesh=ex["mesh"], layer="BEAD"))
+
+
+def demo_of(rec) -> Demo:
+    return Demo(rec.reported.frame / rec.rate_hz, rec.reported.position[0], rec.reported.quaternion[0])
+
+
+def random_case(seed: int, beads=None):
+    """A random skill, speed and tracker placement on the example window's bead (or the given beads)."""
+    rng = np.random.default_rng(1000 + seed)
+    beads = beads or example_beads()
+    bp = beads[0]
+    v = rng.uniform(0.025, 0.06)
+    skill = sim.SkillModel(
+        speed=v,
+        corner_speed=v * rng.uniform(0.45, 0.8),
+        travel_angle=np.radians(rng.uniform(-5, 20)),
+        corner_travel_angle=np.radians(rng.uniform(5, 30)),
+        work_angle=np.radians(rng.uniform(-10, 10)),
+        corner_work_angle=np.radians(rng.uniform(-12, 12)),
+        spin=np.radians(rng.uniform(-40, 40)),
+    )
+    # the source on the table beside the glass, +z down, yawed at random, tilted a little
+    yaw = rng.uniform(-180, 180)
+    R = frames.polhemus_to_matrix([yaw, rng.uniform(-3, 3), 180.0 + rng.uniform(-3, 3)])
+    t = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), 0.0])
+    direction = rng.normal(size=2)
+    direction /= np.linalg.norm(direction)
+    t[:2] += direction * rng.uniform(0.35, 0.55)
+    t[2] = rng.uniform(0.05, 0.25)
+    T_SW = frames.make_transform(R, t)
+    rec = sim.simulate_demonstration(
+        bp.points, bp.normals, closed=bp.closed, skill=skill, T_source_work=T_SW, seed=seed
+    )
+    return rec
+
+
+def biased_truth(rec) -> np.ndarray:
+    """The true T_work_source with the tracker's constant x/y bias included: a constant offset of every
+    measurement is indistinguishable from a shifted source, so this is what any registration can reach."""
+    T_SW = rec.T_source_work.copy()
+    T_SW[:2, 3] += np.asarray(rec.tracker.xy_bias)
+    return np.linalg.inv(T_SW)
+
+
+def pose_error(T_est, T_true):
+    E = np.linalg.inv(T_true) @ T_est
+    return (
+        float(np.linalg.norm(T_est[:3, 3] - T_true[:3, 3])),
+        float(np.rad2deg(Rotation.from_matrix(E[:3, :3]).magnitude())),
+    )
+
+
+def truth_arrays(rec):
+    """True tip position and orientation (work frame), speed, and the bead mask (moving along the path)."""
+    R = frames.quat_to_matrix(rec.gun_quaternion)
+    on = rec.phase == 2
+    return rec.tip_position, R, rec.tcp_speed, on
