@@ -225,6 +225,9 @@ class ControllerConfig:
         Allowed TCP speed range of ``V=`` (m/s).
     vj_travel_pct : float
         Joint speed of the free (MOVJ) moves to and from the path, % of maximum.
+    pl_bead : int
+        Position level (blending, 0..8) of the MOVL moves inside a bead; the bead's first and last points
+        and the approach/retract use PL=0 (the robot stops exactly there, where the gun switches).
     """
 
     type: str = "NX100"
@@ -236,6 +239,7 @@ class ControllerConfig:
     v_min: float = 0.0001
     v_max: float = 1.5
     vj_travel_pct: float = 25.0
+    pl_bead: int = 1
 
 
 @dataclass(frozen=True)
@@ -304,6 +308,9 @@ class ProcessConfig:
         Slowest TCP speed accepted along the bead (m/s); slower demonstrated stretches are pauses.
     smoothing_length : float
         Arclength scale of the zero-phase orientation and speed smoothing (m).
+    demo_standoff : float
+        Height of the worker's nozzle tip above the bead line during the demonstration (m), used by the
+        automatic registration (0: the nozzle on the glass, as workers usually hold it).
     """
 
     standoff: float = 0.003
@@ -311,6 +318,7 @@ class ProcessConfig:
     approach_speed: float = 0.1
     min_bead_speed: float = 0.005
     smoothing_length: float = 0.01
+    demo_standoff: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -616,6 +624,7 @@ def _parse_controller(ctx: _Ctx, t: Mapping[str, Any]) -> ControllerConfig:
             "v_min_mm_s",
             "v_max_mm_s",
             "vj_travel_pct",
+            "pl_bead",
         },
     )
     ctype = _string(ctx, f"{s}.type", t.get("type", "NX100"), ("NX100", "DX100", "DX200", "YRC1000"))
@@ -650,6 +659,7 @@ def _parse_controller(ctx: _Ctx, t: Mapping[str, Any]) -> ControllerConfig:
         v_min=v_min,
         v_max=v_max,
         vj_travel_pct=_number(ctx, f"{s}.vj_travel_pct", t.get("vj_travel_pct", 25.0), lo=0.01, hi=100.0),
+        pl_bead=_integer(ctx, f"{s}.pl_bead", t.get("pl_bead", 1), 0, 8),
     )
 
 
@@ -726,6 +736,7 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             "approach_speed_mm_s",
             "min_bead_speed_mm_s",
             "smoothing_length_mm",
+            "demo_standoff_mm",
         },
     )
     d = ProcessConfig()
@@ -765,6 +776,10 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             t.get("smoothing_length_mm", d.smoothing_length * 1e3),
             lo=0.0,
             hi=1000.0,
+        )
+        * 1e-3,
+        demo_standoff=_number(
+            ctx, f"{s}.demo_standoff_mm", t.get("demo_standoff_mm", d.demo_standoff * 1e3), lo=0.0, hi=100.0
         )
         * 1e-3,
     )

@@ -213,13 +213,6 @@ def build_scene(cell: Any, robot: Any) -> tuple[Any, str, str]:
         scene.add_mesh("glass", cell.workpiece.mesh, pose=cell.T_base_work, scale=cell.workpiece.mesh_unit_m)
         scene.set_clearance(nozzle, "glass", lim.nozzle_standoff)
         env_names.append("glass")
-    # the clearance margin between the moving bodies and the environment
-    moving = [n for n in scene.body_names if n not in env_names]
-    for e in env_names:
-        for m in moving:
-            if (m, e) == (nozzle, "glass") or scene.allowed(m, e):
-                continue
-            scene.set_clearance(m, e, lim.clearance)
     return scene, body, nozzle
 
 
@@ -293,6 +286,8 @@ def _path_ik(
     robot: Any, T_base_tcp: Array, cell: Any, spin_range: float, q_start: Array | None = None
 ) -> _IkResult:
     """Path IK through the kinematics stage (one configuration, free spin within +- spin_range)."""
+    from .robot import PATH_STATUS
+
     lim = cell.limits
     r = robot.path_ik(
         T_base_tcp,
@@ -304,11 +299,10 @@ def _path_ik(
         q_start=q_start,
     )
     q = np.asarray(r.q, dtype=np.float64)
-    spin = np.asarray(getattr(r, "spin", np.zeros(len(q))), dtype=np.float64)
-    status = [str(s) for s in getattr(r, "status_names", getattr(r, "status", ["ok"] * len(q)))]
-    ok = np.asarray(getattr(r, "ok", np.isfinite(q).all(axis=1)), dtype=bool)
-    first = int(getattr(r, "first_failure", -1))
-    return _IkResult(q, spin, ok, status, first, str(getattr(r, "message", "")))
+    status = [PATH_STATUS[int(k)] for k in np.asarray(r.status)]
+    ok = np.array([st == "ok" for st in status]) & np.isfinite(q).all(axis=1)
+    first = -1 if r.first_failure is None else int(r.first_failure)
+    return _IkResult(q, np.asarray(r.spin, dtype=np.float64), ok, status, first, str(r.message))
 
 
 # ---- planning -------------------------------------------------------------------------------------
@@ -537,7 +531,7 @@ def plan_program(
     if check_collisions:
         if scene is None:
             scene, _, _nozzle = build_scene(cell, robot)
-        checks.extend(_collision_checks(scene, tp, motion, q, good, dense_q_parts, dense_seg_parts))
+        checks.extend(_collision_checks(scene, cell, tp, motion, q, good, dense_q_parts, dense_seg_parts))
     timings["collision"] = time.perf_counter() - t3
 
     # 5. the TCP path as executed (FK of the joints, interpolated as MOVL) against the CAD path
@@ -573,6 +567,7 @@ def plan_program(
 
 def _collision_checks(
     scene: Any,
+    cell: Any,
     tp: Any,
     motion: Sequence[str],
     q: Array,
@@ -580,50 +575,82 @@ def _collision_checks(
     dense_q: list[Array],
     dense_seg: list[NDArray[np.intp]],
 ) -> list[Check]:
+    """Contacts along every motion (continuous), clearance to the environment and nozzle stand-off at the
+    waypoints, each with its margin."""
     out: list[Check] = []
+    lim = cell.limits
     M = len(motion)
-    # at the waypoints: the smallest distance to anything (clearance pairs report under their margin)
-    if good.any():
-        res = scene.check(q[good])
-        dist = scene.distance(q[good])
-        for row, k in enumerate(np.flatnonzero(good)):
-            hit = bool(res.collision[row])
-            pair = res.pair[row] if hit else dist.pair[row]
-            d = float(dist.distance[row])
-            name = (
-                "nozzle_standoff"
-                if (hit and res.clearance_violation[row] and pair and "glass" in pair)
-                else "collision"
-            )
-            out.append(
-                Check(
-                    name,
-                    not hit,
-                    (d * 1e3 if not hit else -max(d, 0.0) * 1e3 - 1e-3),
-                    "mm",
-                    tp.where(int(k)),
-                    f"{'contact' if hit else 'nearest'}: {pair[0]} - {pair[1]}" if pair else "",
+    names = scene.body_names
+    clear_at = np.full(M, np.nan)
+    nozzle = next((n for n in names if n.endswith("_nozzle")), None)
+    has_glass = "glass" in names
+    rows = np.flatnonzero(good)
+    if len(rows):
+        res = scene.check(q[rows])
+        # clearance of the arm and the gun body to the environment; the nozzle works millimetres above the
+        # glass (and so near whatever holds it) by design: its contacts are checked, its height is the
+        # stand-off check
+        off = [n for n in ("glass", nozzle) if n in names]
+        for n in off:
+            scene.set_enabled(n, False)
+        try:
+            dist = scene.distance(q[rows])
+        finally:
+            for n in off:
+                scene.set_enabled(n, True)
+        stand = scene.distance(q[rows], pair=(nozzle, "glass")) if (has_glass and nozzle) else None
+        for r, k in enumerate(rows):
+            where = tp.where(int(k))
+            hit = bool(res.collision[r]) and not bool(res.clearance_violation[r])
+            pair = res.pair[r]
+            d = float(dist.distance[r])
+            clear_at[k] = d
+            near = dist.pair[r]
+            if hit:
+                out.append(Check("collision", False, -1e-3, "mm", where, f"contact: {pair[0]} - {pair[1]}"))
+            else:
+                m = (d - lim.clearance) * 1e3
+                out.append(
+                    Check(
+                        "clearance",
+                        m >= 0,
+                        m,
+                        "mm",
+                        where,
+                        f"nearest: {near[0]} - {near[1]} at {d * 1e3:.1f} mm" if near else "",
+                    )
                 )
-            )
-    # along MOVL stretches: dense IK states joined continuously
-    for qd, seg in zip(dense_q, dense_seg, strict=True):
-        if len(qd) < 2:
-            continue
-        r = scene.check_path(qd, max_step=1e-3, first_only=False)
-        if r.collision:
-            bad = np.flatnonzero(r.segment_collision)
-            reported = set()
-            for i in bad:
+            if stand is not None:
+                ds = float(stand.distance[r])
+                m = (ds - lim.nozzle_standoff) * 1e3
+                out.append(
+                    Check("nozzle_standoff", m >= 0, m, "mm", where, f"nozzle - glass {ds * 1e3:.2f} mm")
+                )
+    # along MOVL stretches: the dense IK states joined continuously; plain contacts only (the stand-off is a
+    # distance query, too slow for every state, and the path checks bound the nozzle's height instead)
+    if has_glass and nozzle:
+        scene.set_clearance(nozzle, "glass", 0.0)
+    hit_segments: set[int] = set()
+    try:
+        for qd, seg in zip(dense_q, dense_seg, strict=True):
+            if len(qd) < 2:
+                continue
+            r = scene.check_path(qd, max_step=1e-3, first_only=False)
+            if not r.collision:
+                continue
+            reported: set[int] = set()
+            for i in np.flatnonzero(r.segment_collision):
                 kk = int(seg[i])
                 if kk in reported:
                     continue
                 reported.add(kk)
+                hit_segments.add(kk)
                 pair = r.segment_pair[i]
                 out.append(
                     Check(
                         "collision",
                         False,
-                        -1.0,
+                        -1e-3,
                         "mm",
                         _where_segment(tp, kk),
                         f"contact along the move: {pair[0]} - {pair[1]}"
@@ -631,21 +658,35 @@ def _collision_checks(
                         else "contact along the move",
                     )
                 )
-    # MOVJ moves: joint-linear between the two waypoints
-    for k in range(1, M):
-        if motion[k] == MOVJ and good[k] and good[k - 1]:
-            r = scene.check_motion(q[k - 1 : k + 1], max_step=1e-3)
-            if r.collision:
-                out.append(
-                    Check(
-                        "collision",
-                        False,
-                        -1.0,
-                        "mm",
-                        _where_segment(tp, k - 1),
-                        f"contact along the joint move: {r.pair[0]} - {r.pair[1]}" if r.pair else "",
+        # MOVJ moves: joint-linear between the two waypoints
+        for k in range(1, M):
+            if motion[k] == MOVJ and good[k] and good[k - 1]:
+                r = scene.check_motion(q[k - 1 : k + 1], max_step=1e-3)
+                if r.collision:
+                    hit_segments.add(k - 1)
+                    out.append(
+                        Check(
+                            "collision",
+                            False,
+                            -1e-3,
+                            "mm",
+                            _where_segment(tp, k - 1),
+                            f"contact along the joint move: {r.pair[0]} - {r.pair[1]}" if r.pair else "",
+                        )
                     )
-                )
+    finally:
+        if has_glass and nozzle:
+            scene.set_clearance(nozzle, "glass", lim.nozzle_standoff)
+    # one record per clear segment too; its margin is the smaller clearance at its two ends
+    for k in range(M - 1):
+        if k in hit_segments or not (good[k] and good[k + 1]):
+            continue
+        m = (
+            float(np.nanmin(clear_at[k : k + 2])) * 1e3
+            if np.isfinite(clear_at[k : k + 2]).any()
+            else math.nan
+        )
+        out.append(Check("collision", True, m, "mm", _where_segment(tp, k), "no contact along the move"))
     return out
 
 
@@ -729,8 +770,17 @@ def _fraction_in_segment(p: Array, wp: Array, seg: NDArray[np.intp]) -> Array:
 
 
 def _polyline_distance(p: Array, poly: Array, tree: cKDTree) -> Array:
-    """Distance of points to an open polyline (nearest vertex, then its two adjacent segments)."""
-    _, i = tree.query(p)
+    """Distance of points to a polyline (the segments next to the 4 nearest vertices: a closed bead's two
+    ends meet at one place)."""
+    _, ii = tree.query(p, k=min(4, len(poly)))
+    ii = ii.reshape(len(p), -1)
+    best = np.full(len(p), np.inf)
+    for c in range(ii.shape[1]):
+        best = np.minimum(best, _near_segments(p, poly, ii[:, c]))
+    return best
+
+
+def _near_segments(p: Array, poly: Array, i: NDArray[np.intp]) -> Array:
     best = np.linalg.norm(p - poly[i], axis=1)
     for j0 in (i - 1, i):
         j0 = np.clip(j0, 0, len(poly) - 2)
@@ -758,13 +808,22 @@ def replan(program_or_tool_path: Any, cell: Any, adjustments: Any = None, **kwar
 # ---- the job ----------------------------------------------------------------------------------------
 
 
-def program_to_job(program: RobotProgram, *, force: bool = False, name: str | None = None) -> Any:
-    """The INFORM job (hp6glue.inform model) of a program.
+def program_to_job(
+    program: RobotProgram, *, force: bool = False, name: str | None = None, date: Any = None
+) -> Any:
+    """The INFORM job (:mod:`hp6glue.inform` model) of a program.
+
+    Positions are RECTAN in the cell's position type (USER: the work frame with the cell's user frame
+    number, which must be taught on the controller as the glass frame; BASE/ROBOT: the robot base frame)
+    with the RCONF of each joint solution, or PULSE. The gun is switched with ``DOUT`` at the tool path's
+    events, with ``TIMER`` dwells for the on-lead and a positive off-lag.
 
     Raises
     ------
     ValidationError
         When a check failed and ``force`` is False (the error carries the failing checks).
+    UnreachableError
+        A waypoint has no joint solution at all (there is nothing to write, forced or not).
     """
     from . import inform
 
@@ -777,27 +836,80 @@ def program_to_job(program: RobotProgram, *, force: bool = False, name: str | No
     if not np.isfinite(program.q).all():
         bad = int(np.flatnonzero(~np.isfinite(program.q).all(axis=1))[0])
         raise UnreachableError(f"no joint solution at {program.tool_path.where(bad)}: cannot write a job")
-    return inform.job_from_program(program, name=name)
+    cell = program.cell
+    cc = cell.controller
+    postype = cc.position_type
+    if postype == "PULSE":
+        raise ValidationError("PULSE jobs need the controller's pulse ratios: use position_type USER or BASE")
+    T = program.T_work_tcp if postype == "USER" else program.T_base_tcp
+    positions = inform.poses_to_rectan(T)
+    M = len(program)
+    events = []
+    for ev in program.events:
+        # an event at waypoint k happens on arrival at k: before the move to k + 1
+        before = ev.index + 1
+        if ev.on:
+            events.append(inform.IoEvent(before, inform.Dout(cell.io.gun_output, True)))
+            if ev.wait > 0:
+                events.append(inform.IoEvent(before, inform.Timer(round(ev.wait, 2))))
+        else:
+            if ev.wait > 0:
+                events.append(inform.IoEvent(before, inform.Timer(round(ev.wait, 2))))
+            events.append(inform.IoEvent(before, inform.Dout(cell.io.gun_output, False)))
+    comment = "hp6glue glue bead"
+    if fails:
+        comment = "FORCED: FAILS CHECKS"
+        for c in fails[:50]:
+            events.insert(0, inform.IoEvent(0, inform.Comment(f"FAILED {c}"[:120])))
+        if len(fails) > 50:
+            events.insert(0, inform.IoEvent(0, inform.Comment(f"... and {len(fails) - 50} more failures")))
+        events.insert(0, inform.IoEvent(0, inform.Comment("FORCED JOB: the program failed these checks")))
+    pl = [0 if k != "bead" or i in (0, M - 1) else cc.pl_bead for i, k in enumerate(program.kind)]
+    return inform.job_from_program(
+        name or cc.job_name,
+        positions,
+        postype=postype,
+        rconf=program.rconf[:, :6],
+        moves=list(program.motion),
+        tcp_speed_m_s=np.where(np.isfinite(program.speed), program.speed, 0.0),
+        joint_speed_pct=np.where(np.isfinite(program.vj_pct), program.vj_pct, 0.0),
+        v_unit=cc.speed_unit,
+        pl=pl,
+        events=events,
+        tool=cell.tool.number,
+        user=cell.workpiece.user_frame if postype == "USER" else None,
+        rconf_length=cc.rconf_length,
+        comment=comment,
+        date=date,
+    )
 
 
 def write_program(
     program: RobotProgram, path: str | Path, *, force: bool = False, name: str | None = None, date: Any = None
-) -> Path:
-    """Write a program as a .JBI job through the INFORM writer (atomically).
+) -> list[Path]:
+    """Write a program as .JBI job(s) through the INFORM writer, atomically (split into parts called from a
+    main job above the controller's maximum number of points).
 
     A failing program is refused (:class:`~hp6glue.errors.ValidationError`) unless ``force``; a forced job's
     comments list every failure.
+
+    Returns
+    -------
+    list of Path
+        The files written, main job last.
     """
     from . import inform
-    from .io import atomic_write
 
-    job = program_to_job(program, force=force, name=name)
+    job = program_to_job(program, force=force, name=name, date=date)
     cc = program.cell.controller
-    text = inform.write_job(job, controller=cc.type, date=date)
-    target = Path(path)
-    with atomic_write(target, "w", newline="", encoding="ascii") as f:
-        f.write(text)
-    return target
+    return inform.save_job(
+        job,
+        path,
+        controller=cc.type if cc.type in ("NX100", "DX200") else "DX200",
+        max_points=cc.max_points_per_job,
+        v_unit=cc.speed_unit,
+        rconf_length=cc.rconf_length,
+    )
 
 
 # ---- fidelity against ground truth ----------------------------------------------------------------------
@@ -819,6 +931,9 @@ class Fidelity:
         Angle between the executed and the true nozzle axes only.
     speed_rms_pct : float
         RMS relative error of the commanded TCP speed against the true speed along the bead.
+    speed_rms_interior_pct : float
+        The same without the first and last 10 mm of each bead (where the worker accelerates from and
+        decelerates to a stop, faster than MOVL segments at constant speeds can follow).
     registration_mm, registration_deg : float or NaN
         Error of the registration against the true ``T_work_source`` when given.
     """
@@ -830,6 +945,7 @@ class Fidelity:
     axis_rms_deg: float
     axis_max_deg: float
     speed_rms_pct: float
+    speed_rms_interior_pct: float = math.nan
     registration_mm: float = math.nan
     registration_deg: float = math.nan
 
@@ -868,7 +984,7 @@ def score_fidelity(
     tp, cell = program.tool_path, program.cell
     robot = robot or robot_for_cell(cell)
     T_W_R = np.linalg.inv(cell.T_base_work)
-    pos, ori, axis, spd = [], [], [], []
+    pos, ori, axis, spd, spd_in = [], [], [], [], []
     for info, (_dp, _prof, T_dense) in zip(tp.beads, tp.profiles, strict=True):
         a, b = info.first, info.last
         q = program.q[a : b + 1]
@@ -880,7 +996,15 @@ def score_fidelity(
         m = np.asarray(on_bead, bool)
         pt = np.asarray(true_p_work)[m]
         tree = cKDTree(Ti[:, :3, 3])
-        _, j = tree.query(pt)
+        # nearest point of the executed path, but on a closed bead its start and end meet: among the nearby
+        # candidates take the one whose place along the path fits the sample's place in time
+        dd, jj = tree.query(pt, k=min(16, len(Ti)))
+        dd, jj = dd.reshape(len(pt), -1), jj.reshape(len(pt), -1)
+        late = (np.arange(len(pt)) >= len(pt) / 2)[:, None]
+        fits = np.where(late, jj > 0.25 * len(Ti), jj < 0.75 * len(Ti))
+        pick = np.argmax(fits, axis=1)  # nearest candidate in the right half (candidates sorted by distance)
+        pick[~fits.any(axis=1)] = 0
+        j = jj[np.arange(len(pt)), pick]
         near = np.linalg.norm(Ti[j, :3, 3] - pt, axis=1) < 0.02
         j = j[near]
         R_true = Rotation.from_matrix(np.asarray(true_R_work_tcp)[m][near])
@@ -889,11 +1013,16 @@ def score_fidelity(
         z_true = R_true.as_matrix()[:, :, 2]
         z_exec = Ti[j, :3, 2]
         axis.append(np.arccos(np.clip(np.sum(z_true * z_exec, axis=1), -1.0, 1.0)))
-        v_cmd = program.speed[a + 1 : b + 1][np.clip(seg[j], 0, b - a - 1)]
+        segj = np.clip(seg[j], 0, b - a - 1)
+        v_cmd = program.speed[a + 1 : b + 1][segj]
         v_true = np.asarray(true_speed)[m][near]
         okv = v_true > 1e-6
-        spd.append((v_cmd[okv] - v_true[okv]) / v_true[okv])
-    P, Oe, A, V = (np.concatenate(x) if x else np.array([np.nan]) for x in (pos, ori, axis, spd))
+        rel = (v_cmd[okv] - v_true[okv]) / v_true[okv]
+        spd.append(rel)
+        s_exec = tp.s[a : b + 1][segj][okv]
+        inner = (s_exec > info.s_start + 0.01) & (s_exec < info.s_end - 0.01)
+        spd_in.append(rel[inner])
+    P, Oe, A, V, Vi = (np.concatenate(x) if x else np.array([np.nan]) for x in (pos, ori, axis, spd, spd_in))
     reg_mm = reg_deg = math.nan
     if T_work_source_true is not None:
         T_est = tp.registration.T_work_source
@@ -908,6 +1037,7 @@ def score_fidelity(
         axis_rms_deg=float(np.rad2deg(np.sqrt(np.mean(A**2)))),
         axis_max_deg=float(np.rad2deg(A.max())),
         speed_rms_pct=float(np.sqrt(np.mean(V**2)) * 100),
+        speed_rms_interior_pct=float(np.sqrt(np.mean(Vi**2)) * 100),
         registration_mm=reg_mm,
         registration_deg=reg_deg,
     )

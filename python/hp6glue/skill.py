@@ -525,25 +525,23 @@ def register_demonstration(
         p[idx], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6, distance=dist[idx]
     )
     rigid = _Aligner(p[idx], cloud, cloud_t, 0.3, (), f_scale=0.01, bias_prior=0.0)
+    # Global search: a rigid fit (no bias) from each principal-axes candidate (and the initial guess, when
+    # given: a nominal source pose may be wrong) on a small subsample.
+    coarse_idx = idx[:: max(1, len(idx) // 200)]
+    coarse = _Aligner(p[coarse_idx], cloud, cloud_t, 0.3, (), f_scale=0.02, bias_prior=0.0)
+    guesses = _initial_candidates(p[idx], cloud)
     if T_work_source_init is not None:
-        starts = [_x_from_T(np.linalg.inv(T_work_source_init), 0)]
-    else:
-        # Global search: a rigid fit (no bias) from each principal-axes candidate on a small subsample.
-        coarse_idx = idx[:: max(1, len(idx) // 200)]
-        coarse = _Aligner(p[coarse_idx], cloud, cloud_t, 0.3, (), f_scale=0.02, bias_prior=0.0)
-        found = sorted(
-            (coarse.solve(_x_from_T(T0, 0), iterations=3)[::-1] for T0 in _initial_candidates(p[idx], cloud)),
-            key=lambda r: r[0],
-        )
-        starts = []
-        for cost, x in found:
-            if cost > 2.0 * found[0][0] + 1e-12:
-                break
-            if all(
-                (Rotation.from_rotvec(x[:3]).inv() * Rotation.from_rotvec(y[:3])).magnitude() > 0.2
-                for y in starts
-            ):
-                starts.append(x)
+        guesses.insert(0, np.linalg.inv(T_work_source_init))
+    found = sorted((coarse.solve(_x_from_T(T0, 0), iterations=3)[::-1] for T0 in guesses), key=lambda r: r[0])
+    starts: list[Array] = []
+    for cost, x in found:
+        if cost > 2.0 * found[0][0] + 1e-12:
+            break
+        if all(
+            (Rotation.from_rotvec(x[:3]).inv() * Rotation.from_rotvec(y[:3])).magnitude() > 0.2
+            for y in starts
+        ):
+            starts.append(x)
     # Refine each start rigidly with a moderate z weight; keep the best (with a symmetry tie-break).
     refined = []
     for x0 in starts[:6]:
@@ -970,9 +968,13 @@ def speed_profile(
     """
     ts = t[assoc.sample_index]
     if p_work is not None:
-        p = p_work[assoc.sample_index]
-        vel = np.stack([_robust_rate(ts, p[:, k], rate_window) for k in range(3)], axis=1)
-        v = np.linalg.norm(vel, axis=1)
+        # the derivative of the whole recording, then the bead's samples: at the bead's start and end the
+        # window stays centred (a one-sided fit would extrapolate the acceleration)
+        i0, i1 = int(assoc.sample_index[0]), int(assoc.sample_index[-1])
+        pad = np.searchsorted(t, [t[i0] - 2 * rate_window, t[i1] + 2 * rate_window])
+        lo, hi = int(pad[0]), int(min(pad[1] + 1, len(t)))
+        vel = np.stack([_robust_rate(t[lo:hi], p_work[lo:hi, k], rate_window) for k in range(3)], axis=1)
+        v = np.linalg.norm(vel, axis=1)[assoc.sample_index - lo]
     else:
         v = _robust_rate(ts, assoc.s if assoc.s_raw is None else assoc.s_raw, rate_window)
     g = _bin_mean(assoc.s, v, grid, use_median=True)
@@ -1362,7 +1364,7 @@ def transfer_skill(
 
     if calibration is not None and getattr(calibration, "T_work_source", calibration) is not None:
         reg = _bias_for_calibration(
-            _calibration_T(calibration), p_src, paths, proc.standoff, p_sensor=p_sensor
+            _calibration_T(calibration), p_src, paths, proc.demo_standoff, p_sensor=p_sensor
         )
         reg = _score_registration(reg, p_src, paths, 0.015, 0.010, 0.8, check=True, p_sensor=p_sensor)
     else:
@@ -1371,7 +1373,7 @@ def transfer_skill(
         if T_F_S is not None:
             init = np.linalg.inv(cell.workpiece.T_world_work) @ T_F_S
         reg = register_demonstration(
-            t, p_src, paths, T_work_source_init=init, standoff=proc.standoff, p_sensor=p_sensor
+            t, p_src, paths, T_work_source_init=init, standoff=proc.demo_standoff, p_sensor=p_sensor
         )
         notes.append(
             f"automatic registration: lateral residual {reg.residual_xy_rms * 1e3:.2f} mm RMS, "
@@ -1418,7 +1420,7 @@ def transfer_skill(
         )
         sigma = proc.smoothing_length / 2
         work, travel, spin = orientation_profile(R_work[a_sel.sample_index], a_sel, dp, grid, sigma)
-        speed = speed_profile(t, a_sel, grid, sigma, rate_window=0.1, p_work=p_work)
+        speed = speed_profile(t, a_sel, grid, sigma, rate_window=0.06, p_work=p_work)
         prof = PathProfile(grid, work, travel, spin, speed)
         prof, free, bounds = apply_adjustments(prof, a.bead, cell.adjustments, dp.length, dp.closed)
         v = np.clip(prof.speed, proc.min_bead_speed, lim.max_tcp_speed)
