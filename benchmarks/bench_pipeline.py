@@ -89,13 +89,11 @@ def main(argv: list[str] | None = None) -> int:
             f"recording: {path.stat().st_size / 1e6:.1f} MB, {rec.t[-1]:.0f} s at {rec.rate_hz:.0f} Hz, "
             f"bead {rec.path_length:.3f} m"
         )
-        runs = []
+        runs = [run_once(path, cell, folder / f"GLUE{i:02d}.JBI") for i in range(args.repeat)]
+        # memory in a separate run: tracemalloc slows every allocation down
         tracemalloc.start()
-        for i in range(args.repeat):
-            tracemalloc.reset_peak()
-            r = run_once(path, cell, folder / f"GLUE{i:02d}.JBI")
-            r["_peak_mb"] = tracemalloc.get_traced_memory()[1] / 1e6
-            runs.append(r)
+        run_once(path, cell, folder / "GLUEMEM.JBI")
+        peak_mb = tracemalloc.get_traced_memory()[1] / 1e6
         tracemalloc.stop()
     keys = [k for k in runs[0] if not k.startswith("_")]
     best = {k: min(r[k] for r in runs) for k in keys}
@@ -109,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         + ")"
     )
     print(
-        f"peak traced memory {max(r['_peak_mb'] for r in runs):.0f} MB; "
+        f"peak traced memory {peak_mb:.0f} MB; "
         f"max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
     )
     return 0

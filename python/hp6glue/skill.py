@@ -544,7 +544,7 @@ def register_demonstration(
             starts.append(x)
     # Refine each start rigidly with a moderate z weight; keep the best (with a symmetry tie-break).
     refined = []
-    for x0 in starts[:6]:
+    for x0 in starts[:3]:
         x, cost = rigid.solve(x0, iterations=8)
         refined.append((cost, x))
     refined.sort(key=lambda r: r[0])
@@ -1103,10 +1103,14 @@ def reduce_waypoints(
     stops = [*keep, K - 1]
     out = [0]
     i = 0
+    guess = 1
     for stop in stops:
         while i < stop:
-            step = 1
+            # gallop from the previous segment's length (neighbouring segments are alike)
+            step = max(1, guess)
             good = i + 1
+            if not _segment_ok(P, R, V, i, min(i + step, stop), pos_tol, ang_tol, speed_tol):
+                step = max(1, step // 4)
             while True:
                 j = min(i + step, stop)
                 if _segment_ok(P, R, V, i, j, pos_tol, ang_tol, speed_tol):
@@ -1126,6 +1130,7 @@ def reduce_waypoints(
                         hi = mid
                 good = lo
             out.append(good)
+            guess = good - i
             i = good
     return np.array(out, dtype=np.intp)
 
