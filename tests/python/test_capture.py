@@ -42,8 +42,14 @@ def ideal(tmp_path_factory):
 def noisy(tmp_path_factory):
     P, N = small_path()
     tr = sim.TrackerModel(dropout_rate=0.5, repeat_fraction=0.05)
-    rec = sim.simulate_demonstration(P, N, closed=True, tracker=tr, seed=2,
-                                     T_source_reference=frames.make_transform(None, [0.3, -0.2, 0.1]))
+    rec = sim.simulate_demonstration(
+        P,
+        N,
+        closed=True,
+        tracker=tr,
+        seed=2,
+        T_source_reference=frames.make_transform(None, [0.3, -0.2, 0.1]),
+    )
     files = rec.write(tmp_path_factory.mktemp("noisy"), formats=("csv", "corpus", "bin", "ascii"))
     return rec, files
 
@@ -62,10 +68,17 @@ def test_ideal_tracker_recording_gives_the_true_tip_exactly(ideal, fmt):
     np.testing.assert_allclose(demo.t, rec.t, rtol=0, atol=1e-12)
     # the tip through the true calibration, in the work frame, equals the simulated tip (float32 of the file)
     T_WS = frames.invert(rec.T_source_work)
-    tip_w = frames.apply(frames.compose(T_WS, demo.transforms()), np.broadcast_to(rec.T_marker_tip[:3, 3], (demo.n, 3)))
-    assert np.abs(tip_w - rec.tip_position).max() < 2e-6  # float32 of ~30 in is 2e-6 in; the lever adds rotation
-    gun = frames.quat_multiply(frames.matrix_to_quat(T_WS[:3, :3]),
-                               frames.quat_multiply(demo.quaternion, frames.matrix_to_quat(rec.T_marker_tip[:3, :3])))
+    tip_w = frames.apply(
+        frames.compose(T_WS, demo.transforms()), np.broadcast_to(rec.T_marker_tip[:3, 3], (demo.n, 3))
+    )
+    np.testing.assert_allclose(demo.tip_poses(rec.T_marker_tip, T_WS)[:, :3, 3], tip_w, atol=1e-12)
+    assert (
+        np.abs(tip_w - rec.tip_position).max() < 2e-6
+    )  # float32 of ~30 in is 2e-6 in; the lever adds rotation
+    gun = frames.quat_multiply(
+        frames.matrix_to_quat(T_WS[:3, :3]),
+        frames.quat_multiply(demo.quaternion, frames.matrix_to_quat(rec.T_marker_tip[:3, :3])),
+    )
     assert frames.quat_angle(gun, rec.gun_quaternion).max() < 1e-6
     assert demo.issues == [] or all(i.kind == "bursty_host_time" for i in demo.issues)
 
@@ -81,12 +94,16 @@ def test_noisy_recording_matches_what_the_tracker_reported(noisy, fmt):
         # binary holds the float32 itself; text holds 9 significant digits of it (within one float32 ulp)
         rtol = 1e-15 if fmt == "bin" else 1.2e-7
         np.testing.assert_allclose(d.position, f32_round_trip(rp.position[k], UNITS[fmt]), rtol=rtol, atol=0)
-        tol = 1e-6 if fmt == "csv" else 2e-7  # csv holds float32 Euler degrees, the others float32 quaternions
+        tol = (
+            1e-6 if fmt == "csv" else 2e-7
+        )  # csv holds float32 Euler degrees, the others float32 quaternions
         assert frames.quat_angle(d.quaternion, rp.quaternion[k]).max() < tol
         assert d.issue_count("repeated_samples") == int(rp.repeat.sum())
         # gaps: the sample after each dropout is flagged, and the count is right
         gap_after = np.flatnonzero(np.diff(rp.frame) > 1) + 1
         assert np.array_equal(np.flatnonzero(d.flags & FLAG_GAP_BEFORE), gap_after)
+        sub = d.select(d.frame % 2 == 0)
+        assert sub.n == int((rp.frame % 2 == 0).sum()) and np.all(sub.frame % 2 == 0)
         assert d.issue_count("gap") == gap_after.size > 0
         assert d.summary()["missing_samples"] == rec.t.size - rp.frame.size
     # binary locations are byte offsets of records; text ones line numbers
@@ -115,7 +132,9 @@ def test_hemisphere_flips_are_detected_and_repaired(tmp_path):
     T_MT = frames.make_transform(None, [0.0, 0.0, 0.1])
     tr = sim.TrackerModel.ideal()
     tr.hemisphere = (1.0, 0.0, 0.0)
-    rec = sim.simulate_demonstration(P, N, closed=True, tracker=tr, T_source_work=T_SW, T_marker_tip=T_MT, seed=3)
+    rec = sim.simulate_demonstration(
+        P, N, closed=True, tracker=tr, T_source_work=T_SW, T_marker_tip=T_MT, seed=3
+    )
     assert 0 < rec.mirrored.sum() < rec.mirrored.size
     files = rec.write(tmp_path, formats=("bin",))
     (d,) = read_recording(files["bin"], units="in")
@@ -153,8 +172,15 @@ def _frames(n=50, sensors=(1,), rate=240.0, seed=0):
     S = len(sensors)
     p = np.array([0.4, 0.1, 0.2]) + rng.normal(0, 0.01, (S, n, 3))
     q = frames.rotvec_to_quat(rng.normal(0, 0.5, (S * n, 3))).reshape(S, n, 4)
-    return TrackerFrames(np.arange(n, dtype=np.int64), tuple(sensors), p, q, np.zeros((S, n), np.uint8),
-                         np.zeros(n, np.int64), rate)
+    return TrackerFrames(
+        np.arange(n, dtype=np.int64),
+        tuple(sensors),
+        p,
+        q,
+        np.zeros((S, n), np.uint8),
+        np.zeros(n, np.int64),
+        rate,
+    )
 
 
 def test_binary_resynchronises_after_garbage_and_names_byte_offsets():
@@ -173,7 +199,9 @@ def test_binary_resynchronises_after_garbage_and_names_byte_offsets():
         read_bytes(dirty, name="x.bin", units="in", strict=True)
 
 
-@pytest.mark.parametrize("ol", [(2, 4, 1), (2, 7, 8, 0), (8, 9, 11, 3, 7), (2, 6, 1), (9, 3, 5, 1), (2, 7, 11, 12, 1)])
+@pytest.mark.parametrize(
+    "ol", [(2, 4, 1), (2, 7, 8, 0), (8, 9, 11, 3, 7), (2, 6, 1), (9, 3, 5, 1), (2, 7, 11, 12, 1)]
+)
 def test_binary_any_output_list_declared_or_inferred(ol):
     tf = _frames(30)
     data = binary_bytes(tf, output_list=ol, units="cm")
@@ -236,13 +264,18 @@ def test_explicit_column_map(tmp_path):
     pos = tf.position[0] * 1000
     t = np.arange(25) / 240.0
     rows = ["qx;qy;qz;qw;when;X;Y;Z"] + [
-        ";".join(repr(float(v)) for v in (q[i, 1], q[i, 2], q[i, 3], q[i, 0], t[i], *pos[i])) for i in range(25)
+        ";".join(repr(float(v)) for v in (q[i, 1], q[i, 2], q[i, 3], q[i, 0], t[i], *pos[i]))
+        for i in range(25)
     ]
     p.write_text("\n".join(rows) + "\n")
     with pytest.raises(InputError, match="column_map"):
         read_recording(p)
-    cmap = {"time": "when", "time_is_device": True, "units": "mm",
-            "sensors": {3: {"position": ["X", "Y", "Z"], "quaternion": ["qw", "qx", "qy", "qz"]}}}
+    cmap = {
+        "time": "when",
+        "time_is_device": True,
+        "units": "mm",
+        "sensors": {3: {"position": ["X", "Y", "Z"], "quaternion": ["qw", "qx", "qy", "qz"]}},
+    }
     for m in (cmap, ColumnMap.from_dict(cmap)):
         (d,) = read_recording(p, column_map=m)
         assert d.sensor == 3 and d.rate_hz == 240.0 and "device timestamps" in d.rate_method
@@ -253,14 +286,17 @@ def test_explicit_column_map(tmp_path):
         read_recording(p, column_map=bad)
 
 
-@pytest.mark.parametrize("content", [
-    b"",
-    b"hello world\nthis is not a recording\n",
-    b"a,b,c\n1,2,3\n4,5,6\n",
-    b"\x00\x01\x02\x03" * 100,
-    b"%PDF-1.4\n%\xe2\xe3\xcf\xd3\n1 0 obj\n",
-    b"Time,w1,x1,y1,z1,loc1_x,loc1_y,loc1_z\nfoo,bar\nbaz,qux\n",
-])
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"",
+        b"hello world\nthis is not a recording\n",
+        b"a,b,c\n1,2,3\n4,5,6\n",
+        b"\x00\x01\x02\x03" * 100,
+        b"%PDF-1.4\n%\xe2\xe3\xcf\xd3\n1 0 obj\n",
+        b"Time,w1,x1,y1,z1,loc1_x,loc1_y,loc1_z\nfoo,bar\nbaz,qux\n",
+    ],
+)
 def test_non_recordings_fail_with_one_input_error_naming_the_file(tmp_path, content):
     p = tmp_path / "junk.dat"
     p.write_bytes(content)
@@ -270,7 +306,7 @@ def test_non_recordings_fail_with_one_input_error_naming_the_file(tmp_path, cont
 
 
 def test_strict_mode_and_unknown_options(noisy):
-    rec, files = noisy
+    _rec, files = noisy
     with pytest.raises(InputError, match=r"strict mode: .*repeat"):
         read_recording(files["csv"], strict=True)
     with pytest.raises(TypeError, match="unknown option"):
@@ -282,16 +318,134 @@ def test_strict_mode_and_unknown_options(noisy):
 
 def test_inspect_cli_json(noisy):
     rec, files = noisy
-    out = subprocess.run([sys.executable, "-m", "hp6glue", "inspect", str(files["bin"]), "--json"],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "hp6glue", "inspect", str(files["bin"]), "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     facts = json.loads(out)
     assert facts["format"] == "liberty-binary" and facts["device"] == "LIBERTY"
     s1 = facts["sensors"][0]
     assert s1["rate_hz"] == 240.0 and s1["duplicates_removed"] == int(rec.reported.repeat.sum())
     assert s1["missing_samples"] == rec.t.size - rec.reported.frame.size
-    text = subprocess.run([sys.executable, "-m", "hp6glue", "inspect", str(files["corpus"])],
-                          capture_output=True, text=True, check=True).stdout
+    text = subprocess.run(
+        [sys.executable, "-m", "hp6glue", "inspect", str(files["corpus"])],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert "sensor 2" in text and "duplicate structure" in text
-    bad = subprocess.run([sys.executable, "-m", "hp6glue", "inspect", str(files["truth_json"])],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "hp6glue", "inspect", str(files["truth_json"])], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "truth.json" in bad.stderr
+
+
+def test_inspect_cli_column_map_and_strict(tmp_path):
+    tf = _frames(30)
+    p = tmp_path / "own.csv"
+    rows = ["t,x,y,z,qw,qx,qy,qz"] + [
+        ",".join(repr(float(v)) for v in (i / 240.0, *tf.position[0, i], *tf.quaternion[0, i]))
+        for i in range(30)
+    ]
+    p.write_text("\n".join(rows) + "\n")
+    cmap = {
+        "time": "t",
+        "time_is_device": True,
+        "units": "m",
+        "sensors": {"1": {"position": ["x", "y", "z"], "quaternion": ["qw", "qx", "qy", "qz"]}},
+    }
+    run = [sys.executable, "-m", "hp6glue", "inspect", str(p), "--json"]
+    facts = json.loads(
+        subprocess.run(
+            [*run, "--columns", json.dumps(cmap)], capture_output=True, text=True, check=True
+        ).stdout
+    )
+    s = facts["sensors"][0]
+    assert s["samples"] == 30 and s["rate_hz"] == 240.0 and s["units_method"] == "declared"
+    np.testing.assert_allclose(s["position_min_m"], tf.position[0].min(axis=0))
+    bad = subprocess.run(run, capture_output=True, text=True)
+    assert bad.returncode == 2 and "own.csv:1: not a recording" in bad.stderr
+
+
+def test_instant_flips_inside_fast_motion_and_sensor_selection():
+    # a sensor swinging fast (2 m/s) that flips hemisphere in the middle of the swing, no filter transients
+    n = 400
+    t = np.arange(n) / 240.0
+    p = np.column_stack(
+        [0.05 * np.sin(2 * np.pi * 1.5 * t) + 0.002, 0.3 + 0.2 * np.sin(2 * np.pi * 1.5 * t), 0.1 + 0 * t]
+    )
+    mirrored = p[:, 0] < 0
+    q = np.tile([1.0, 0, 0, 0], (n, 1))
+    pr = np.where(mirrored[:, None], -p, p)
+    tf = TrackerFrames(
+        np.arange(n, dtype=np.int64),
+        (4,),
+        pr[None],
+        q[None],
+        np.zeros((1, n), np.uint8),
+        np.zeros(n, np.int64),
+        240.0,
+    )
+    (d,) = read_bytes(binary_bytes(tf), units="in", sensors=[4])
+    assert d.issue_count("hemisphere_flip") == int((np.diff(mirrored.astype(int)) != 0).sum()) > 2
+    np.testing.assert_allclose(d.position, f32_round_trip(p, "in") * (-1 if mirrored[0] else 1), atol=1e-9)
+    with pytest.raises(InputError, match="no tracker samples"):
+        read_bytes(binary_bytes(tf), units="in", sensors=[1])
+
+
+@pytest.mark.parametrize("ol", [(2, 4, 1), (2, 7, 8, 0), (8, 9, 11, 3, 7), (2, 6, 1)])
+def test_ascii_any_output_list(tmp_path, ol):
+    tf = _frames(30)
+    p = tmp_path / "a.txt"
+    write_ascii(p, tf, output_list=ol, units="cm")
+    (d,) = read_recording(p, units="cm")
+    np.testing.assert_allclose(d.position, f32_round_trip(tf.position[0], "cm"), rtol=1.2e-7)
+    assert frames.quat_angle(d.quaternion, tf.quaternion[0]).max() < 2e-6
+    assert d.rate_hz == 240.0
+
+
+def test_patriot_and_latus_preambles_name_the_device_and_its_rate():
+    tf = _frames(20)
+    for pre, dev, rate in ((b"PA", "PATRIOT", 60.0), (b"LU", "LATUS", 188.0), (b"LY", "LIBERTY", 240.0)):
+        (d,) = read_bytes(binary_bytes(tf, output_list=(2, 7, 1), preamble=pre), units="in")
+        # no timestamps or frame counts in this output list: the device's nominal rate, said so
+        assert d.device == dev and d.rate_hz == rate and d.rate_method.startswith("nominal")
+
+
+def test_explicit_column_maps_read_the_simulator_files_like_the_built_in_layouts(noisy):
+    _, files = noisy
+    long_map = {
+        "time": "timestamp",
+        "time_scale": 0.001,
+        "time_is_device": True,
+        "frame": "sample",
+        "sensor": "sensor",
+        "sensors": {
+            0: {
+                "position": ["position_x", "position_y", "position_z"],
+                "euler": ["orientation_azimuth", "orientation_elevation", "orientation_roll"],
+                "error": "error",
+            }
+        },
+    }
+    wide_map = {
+        "time": "Time",
+        "sensors": {
+            i: {
+                "position": [f"loc{i}_x", f"loc{i}_y", f"loc{i}_z"],
+                "quaternion": [f"w{i}", f"x{i}", f"y{i}", f"z{i}"],
+            }
+            for i in (1, 2)
+        },
+    }
+    for fmt, cmap in (("csv", long_map), ("corpus", wide_map)):
+        ref = read_recording(files[fmt])
+        got = read_recording(files[fmt], column_map=cmap)
+        assert got[0].format == "csv-map"
+        for a, b in zip(ref, got, strict=True):
+            assert a.sensor == b.sensor and a.units == b.units
+            np.testing.assert_array_equal(a.frame, b.frame)
+            np.testing.assert_array_equal(a.position, b.position)
+            np.testing.assert_array_equal(a.quaternion, b.quaternion)
