@@ -29,6 +29,8 @@ __all__ = [
     "UnreachableError",
     "ValidationError",
     "Robot",
+    "BeadPath",
+    "read_bead_path",
 ]
 
 # Public names provided by submodules, resolved lazily (PEP 562).
@@ -36,6 +38,8 @@ _LAZY = {
     "Robot": ("hp6glue.robot", "Robot"),
     "read_recording": ("hp6glue.capture", "read_recording"),
     "Demonstration": ("hp6glue.capture", "Demonstration"),
+    "BeadPath": ("hp6glue.cad", "BeadPath"),
+    "read_bead_path": ("hp6glue.cad", "read_bead_path"),
 }
 
 

@@ -8,12 +8,14 @@ planar distance on the development, computed here independently of hp6glue.cad.
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
 import trimesh
 
-from hp6glue.cad import BeadPath, example_window, read_bead_path
+from hp6glue.cad import BeadPath, example_bead, example_window, read_bead_path
+from hp6glue.errors import InputError
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +72,7 @@ def test_example_bead_is_closed_on_the_glass_and_12mm_from_the_edge(example):
     beads = read_bead_path(files["dxf"], files["mesh"], layer="BEAD", start="marker")
     assert len(beads) == 1
     bead = beads[0]
+    assert np.array_equal(example_bead().points, bead.points)
     assert isinstance(bead, BeadPath) and bead.closed
     xu, rho = _blank(bead.points, R)
     # On the glass's bead-side surface: the mesh chords deviate from the cylinder by < 10 um.
@@ -97,12 +100,67 @@ def test_example_bead_is_closed_on_the_glass_and_12mm_from_the_edge(example):
     assert abs(bead.length - exact) < 2e-5
 
 
-def test_edge_layer_with_offset_is_within_a_tenth_of_a_millimetre(example):
+def test_edge_layer_with_offset_keeps_the_distance_along_the_glass(example):
     files, info = example
-    bead = read_bead_path(files["dxf"], files["mesh"], layer="GLASS_EDGE", edge_offset=info["edge_offset_m"])[
-        0
-    ]
-    xu, _ = _blank(bead.points, info["bend_radius_m"])
+    offset, R = info["edge_offset_m"], info["bend_radius_m"]
+    bead = read_bead_path(files["dxf"], files["mesh"], layer="GLASS_EDGE", edge_offset=offset)[0]
+    assert bead.closed and bead.meta["offset_along"] == "surface"
+    xu, rho = _blank(bead.points, R)
+    assert np.abs(rho - R).max() < 1e-5
     d = distance_to_outline(xu, info["outline_blank"])
-    # The offset is taken in the DXF plane: on the bent glass it grows with the slope (1/cos 6.4 deg here).
-    assert d.min() > info["edge_offset_m"] - 1e-6 and d.max() < info["edge_offset_m"] + 1e-4
+    assert np.abs(d - offset).max() < 2e-5, (d.min(), d.max())
+    # Measured in the DXF plane instead, the strip widens on the glass by 1/cos(slope): 6.4 deg at the edge.
+    plane = read_bead_path(
+        files["dxf"], files["mesh"], layer="GLASS_EDGE", edge_offset=offset, offset_along="plane"
+    )
+    xu, _ = _blank(plane[0].points, R)
+    d = distance_to_outline(xu, info["outline_blank"])
+    slope = math.asin(0.225 / R)
+    assert d.min() > offset - 1e-6 and abs(d.max() - offset / math.cos(slope)) < 2e-5
+
+
+def test_mesh_only_bead_keeps_the_edge_distance_along_the_surface(example):
+    files, info = example
+    bead = read_bead_path(mesh=files["mesh"], edge_offset=info["edge_offset_m"])[0]
+    assert bead.closed and bead.meta["source"] == "mesh"
+    xu, rho = _blank(bead.points, info["bend_radius_m"])
+    assert np.abs(rho - info["bend_radius_m"]).max() < 1e-5
+    d = distance_to_outline(xu, info["outline_blank"])
+    assert np.abs(d - info["edge_offset_m"]).max() < 1e-4
+    # Counter-clockwise seen from the bead side, starting at the lowest point (rule min_y).
+    area = 0.5 * np.sum(
+        bead.points[:, 0] * np.roll(bead.points[:, 1], -1)
+        - np.roll(bead.points[:, 0], -1) * bead.points[:, 1]
+    )
+    assert area > 0
+    assert bead.points[0, 1] <= bead.points[:, 1].min() + 1e-6
+    # The same bead as the DXF's BEAD layer: with a finer chord tolerance both have the exact length to 0.05 mm
+    # (the polylines' chords make them shorter by ~ the tolerance per corner).
+    exact = sum(
+        np.linalg.norm(np.subtract(p["p1"], p["p0"])) if p["kind"] == "line" else p["r"] * (p["a1"] - p["a0"])
+        for p in info["bead_blank"]
+    )
+    fine = read_bead_path(mesh=files["mesh"], edge_offset=info["edge_offset_m"], chord_tol=1e-5)[0]
+    dxf_bead = read_bead_path(files["dxf"], files["mesh"], chord_tol=1e-5)[0]
+    assert abs(fine.length - exact) < 5e-5 and abs(dxf_bead.length - exact) < 5e-5
+    # An offset larger than the corner radii (40 mm) turns back on itself.
+    with pytest.raises(InputError, match="self-intersects"):
+        read_bead_path(mesh=files["mesh"], edge_offset=0.05)
+
+
+def test_committed_example_is_what_the_generator_makes(example, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "tools" / "make_example_window.py"
+    subprocess.run([sys.executable, str(script), str(tmp_path)], check=True, capture_output=True)
+    files, info = example
+    assert json.loads((tmp_path / "window.json").read_text()) == info
+    fresh = trimesh.load(tmp_path / "window_glass.stl", force="mesh")
+    committed = trimesh.load(files["mesh"], force="mesh")
+    assert np.array_equal(fresh.vertices, committed.vertices) and np.array_equal(fresh.faces, committed.faces)
+    # The DXF's curves (its header has time stamps): the same bead to round-off.
+    a = read_bead_path(tmp_path / "window.dxf", files["mesh"])[0]
+    b = read_bead_path(files["dxf"], files["mesh"])[0]
+    assert np.abs(a.points - b.points).max() < 1e-12

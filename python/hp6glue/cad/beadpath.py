@@ -51,7 +51,7 @@ def polyline_tangents(points: ArrayLike, closed: bool) -> Array:
 
     The tangent at ``P_i`` of the circle through ``P_{i-1}, P_i, P_{i+1}`` is proportional to
     ``(|b|/|a|) a + (|a|/|b|) b`` with ``a = P_i - P_{i-1}``, ``b = P_{i+1} - P_i``. The ends of an open path
-    use the same circle: the chord's direction is the mean of its end tangents.
+    use the same circle: the end tangent is the neighbour's reflected across the chord.
 
     Parameters
     ----------
@@ -72,8 +72,9 @@ def polyline_tangents(points: ArrayLike, closed: bool) -> Array:
     lb = np.where(lb > 0, lb, 1.0)
     t = _unit(a * (lb / la) + b * (la / lb))
     if not closed and p.shape[0] >= 3:
-        t[0] = _unit(2.0 * _unit(p[1] - p[0]) - t[1])
-        t[-1] = _unit(2.0 * _unit(p[-1] - p[-2]) - t[-2])
+        # On a circle the chord bisects the end tangents: reflect the neighbour's tangent across the chord.
+        for end, nb, c in ((0, 1, _unit(p[1] - p[0])), (-1, -2, _unit(p[-1] - p[-2]))):
+            t[end] = _unit(2.0 * np.dot(c, t[nb]) * c - t[nb])
     elif not closed:
         t[:] = _unit(p[1] - p[0])
     return t
@@ -334,6 +335,53 @@ class BeadPath:
             source=self.source,
             meta=self.meta,
         )
+
+    def locate(self, query: ArrayLike) -> tuple[Array, Array, NDArray[np.int64]]:
+        """Nearest places on the path (as a polyline) to query points, e.g. tracked tip positions.
+
+        Parameters
+        ----------
+        query : array_like, shape (K, 3)
+            Points in W (m).
+
+        Returns
+        -------
+        s : ndarray, shape (K,)
+            Arclength of the nearest place (m), in ``[0, length)`` for a closed path.
+        distance : ndarray, shape (K,)
+            Distance to it (m).
+        index : ndarray of int, shape (K,)
+            The sample starting the chord it lies on.
+        """
+        from scipy.spatial import cKDTree
+
+        q = np.asarray(query, dtype=np.float64).reshape(-1, 3)
+        p, n = self.points, len(self)
+        _, i = cKDTree(p).query(q)
+        best_d = np.full(q.shape[0], np.inf)
+        best_s = np.zeros(q.shape[0])
+        best_i = np.zeros(q.shape[0], dtype=np.int64)
+        # The nearest place is on one of the two chords at the nearest sample.
+        for a in (i - 1, i):
+            if self.closed:
+                a = a % n
+                b = (a + 1) % n
+                valid = np.ones(q.shape[0], dtype=bool)
+            else:
+                valid = (a >= 0) & (a + 1 < n)
+                a = np.clip(a, 0, n - 2)
+                b = a + 1
+            ab = p[b] - p[a]
+            L2 = np.einsum("ij,ij->i", ab, ab)
+            t = np.clip(np.einsum("ij,ij->i", q - p[a], ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+            d = np.linalg.norm(q - (p[a] + t[:, None] * ab), axis=1)
+            better = valid & (d < best_d)
+            best_d = np.where(better, d, best_d)
+            best_s = np.where(better, self.s[a] + t * np.sqrt(L2), best_s)
+            best_i = np.where(better, a, best_i)
+        if self.closed:
+            best_s = np.mod(best_s, self.length)
+        return best_s, best_d, best_i
 
     def with_meta(self, **items: Any) -> BeadPath:
         """A copy with ``meta`` updated."""

@@ -12,11 +12,12 @@ import os
 from collections.abc import Sequence
 
 import numpy as np
+import trimesh
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from .beadpath import BeadPath
-from .contour import Contour, chain_pieces
+from .contour import Contour, chain_pieces, polyline_self_intersections
 from .dxf import read_dxf_layer
 from .project import GlassMesh, ProjectionMiss
 
@@ -33,15 +34,25 @@ def _fmt_mm(p: ArrayLike) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in q) + ") mm"
 
 
-def _rule_point(contour: Contour, rule: str, chord_tol: float) -> Array:
-    """The contour point extreme by ``rule`` (ties within 1 um broken by the other axis, smaller first)."""
-    pts = contour.flatten(chord_tol)
+def _rule_point(contour: Contour, rule: str) -> Array:
+    """The contour point extreme by ``rule`` (ties within 1 um broken by the other axis, smaller first).
+
+    Exact: the candidates are the vertices and, on every arc that sweeps over it, the arc's extreme point.
+    """
     axis = 0 if rule.endswith("x") else 1
     sgn = 1.0 if rule.startswith("min") else -1.0
+    theta, _, _, a0 = contour.arc_data()
+    # Angle of the outward radius at which an arc reaches its extreme along -sgn * axis.
+    phi = {(0, 1.0): np.pi, (0, -1.0): 0.0, (1, 1.0): -np.pi / 2, (1, -1.0): np.pi / 2}[(axis, sgn)]
+    is_arc = np.abs(contour.bulges) > 1e-12
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.mod((phi - a0) * np.sign(theta), 2 * np.pi) / np.abs(theta)
+    on = is_arc & (rel <= 1.0)
+    g = np.concatenate((np.arange(contour.vertices.shape[0], dtype=np.float64), np.flatnonzero(on) + rel[on]))
+    pts = contour.evaluate(np.minimum(g, contour.n_segments))
     key = sgn * pts[:, axis]
     cand = np.flatnonzero(key <= key.min() + 1e-6)
-    other = pts[cand, 1 - axis]
-    return pts[cand[int(np.argmin(other))]]
+    return pts[cand[int(np.argmin(pts[cand, 1 - axis]))]]
 
 
 def _choose_start(
@@ -73,7 +84,7 @@ def _choose_start(
                 f"unknown start {start!r}: use a rule {', '.join(START_RULES)}, 'marker', or a point (x, y) in m",
                 field="start",
             )
-        return _rule_point(contour, start, chord_tol)
+        return _rule_point(contour, start)
     p = np.asarray(start, dtype=np.float64).reshape(-1)
     if p.shape[0] < 2 or not np.isfinite(p[:2]).all():
         raise InputError(f"start point must be (x, y) in metres, got {start!r}", field="start")
@@ -123,6 +134,15 @@ def contours_from_dxf(
     seen_sign = 1.0 if view[2] <= 0 else -1.0
     out: list[Contour] = []
     for c in chain.contours:
+        crossings = polyline_self_intersections(c.flatten(chord_tol), closed=c.closed)
+        if crossings.shape[0]:
+            raise InputError(
+                f"a contour crosses itself at {_fmt_mm(crossings[0])}"
+                f"{f' (and {crossings.shape[0] - 1} more places)' if crossings.shape[0] > 1 else ''}: its inside "
+                f"and direction are undefined",
+                path=src.path,
+                field="layer",
+            )
         if edge_offset is not None:
             c = c.offset_inward(edge_offset, chord_tol=chord_tol, where=where)
         if c.closed:
@@ -156,12 +176,6 @@ def contours_from_dxf(
     return out, meta
 
 
-def _wrap_mid(g: Array, total: float, closed: bool) -> Array:
-    """Midpoint parameters between consecutive samples (and from the last back to the first when closed)."""
-    nxt = np.append(g[1:], total) if closed else g[1:]
-    return 0.5 * (g[: nxt.shape[0]] + nxt)
-
-
 def project_contour(
     contour: Contour,
     glass: GlassMesh | None,
@@ -172,12 +186,18 @@ def project_contour(
     bead_index: int = 0,
     meta: dict | None = None,
     max_rounds: int = 12,
+    surface_offset: float | None = None,
 ) -> BeadPath:
     """Sample a 2D contour within ``chord_tol`` and put it on the glass (or on z = 0 without a mesh).
 
     Samples start at the contour's flattening (arcs within the tolerance, lines split to ``max_step``); then
     every chord whose midpoint on the surface is farther than ``chord_tol`` from the chord's midpoint is split,
     until none is (the surface's curvature bends straight DXF lines).
+
+    ``surface_offset`` (m): the contour is the glass edge offset by this much in the plane; each sample is
+    moved outward in the plane so that its distance from the edge *along the surface* is the offset (the plan
+    distance shrinks by the surface's slope across the strip, measured at the strip's middle). The points then
+    leave ``source`` (the plane offset) by up to ``offset * (1 - cos(slope))``.
     """
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
@@ -195,8 +215,27 @@ def project_contour(
         add = g[rep] + (nxt[rep] - g[rep]) * k / (extra[rep] + 1)
         g = np.sort(np.concatenate((g, add)))
 
+    inward_sign = 1.0 if contour.signed_area() > 0 else -1.0
+
+    def along_surface(params: Array, xy: Array) -> Array:
+        """Plan points moved outward so that the strip to the edge is ``surface_offset`` wide on the glass."""
+        t2 = contour.tangent(params)
+        m = inward_sign * np.stack((-t2[:, 1], t2[:, 0]), axis=1)
+        m3 = np.column_stack((m, np.zeros(m.shape[0])))
+        plan = np.full(xy.shape[0], surface_offset)
+        for _ in range(3):
+            _, n_mid, faces = glass.project(xy - (surface_offset - 0.5 * plan)[:, None] * m, d)
+            if (faces < 0).any():
+                break  # the strip leaves the mesh: keep the plane offset there; the projection reports it
+            alpha = -np.sum(n_mid * m3, axis=1) / np.sum(n_mid * d, axis=1)
+            stretch = np.linalg.norm(m3 + alpha[:, None] * d, axis=1)
+            plan = surface_offset / stretch
+        return xy - (surface_offset - plan)[:, None] * m
+
     def put(params: Array) -> tuple[Array, Array]:
         xy = contour.evaluate(params)
+        if surface_offset is not None and glass is not None and contour.closed:
+            xy = along_surface(params, xy)
         if glass is None:
             return np.column_stack((xy, np.zeros(xy.shape[0]))), np.broadcast_to(-d, (xy.shape[0], 3)).copy()
         pts, nrm, faces = glass.project(xy, d)
@@ -207,7 +246,7 @@ def project_contour(
             spans = [f"{_fmt_mm(xy[r[0]])} .. {_fmt_mm(xy[r[-1]])}" for r in runs[:5]]
             more = f" and {len(runs) - 5} more stretches" if len(runs) > 5 else ""
             raise ProjectionMiss(
-                f"the bead path misses the glass mesh {glass.name} when projected along {tuple(d)}: "
+                f"the bead path misses the glass mesh {glass.name} when projected along ({', '.join(f'{v:.4f}' for v in d)}): "
                 f"{idx.shape[0]} of {xy.shape[0]} points, at {'; '.join(spans)}{more}"
                 f" (bead {bead_index}). Check the DXF and mesh units and that both are in the work frame",
                 xy[miss],
@@ -215,12 +254,21 @@ def project_contour(
         return pts, nrm
 
     pts, nrm = put(g)
+    # unchecked[i]: the chord from sample i to the next has not been verified yet; only those are re-projected.
+    unchecked = np.ones(g.shape[0], dtype=bool)
+    if not contour.closed:
+        unchecked[-1] = False
     for _ in range(max_rounds if glass is not None else 0):
-        mids = _wrap_mid(g, total, contour.closed)
+        idx = np.flatnonzero(unchecked)
+        if idx.shape[0] == 0:
+            break
+        nxt_i = (idx + 1) % g.shape[0]
+        g_next = np.where(nxt_i == 0, total, g[nxt_i])
+        mids = 0.5 * (g[idx] + g_next)
         mp, mn = put(mids)
-        other = np.vstack((pts[1:], pts[:1])) if contour.closed else pts[1:]
-        dev = np.linalg.norm(mp - 0.5 * (pts[: other.shape[0]] + other), axis=1)
+        dev = np.linalg.norm(mp - 0.5 * (pts[idx] + pts[nxt_i]), axis=1)
         bad = dev > chord_tol
+        unchecked[idx[~bad]] = False
         if not bad.any():
             break
         g = np.concatenate((g, mids[bad]))
@@ -228,6 +276,7 @@ def project_contour(
         g = g[order]
         pts = np.vstack((pts, mp[bad]))[order]
         nrm = np.vstack((nrm, mn[bad]))[order]
+        unchecked = np.concatenate((unchecked, np.ones(int(bad.sum()), dtype=bool)))[order]
     seg_index = np.floor(g).astype(np.int64).clip(0, contour.n_segments - 1)
     return BeadPath.from_points(
         pts,
@@ -242,7 +291,7 @@ def project_contour(
 
 def read_bead_path(
     dxf: str | os.PathLike[str] | None = None,
-    mesh: str | os.PathLike[str] | GlassMesh | None = None,
+    mesh: str | os.PathLike[str] | GlassMesh | trimesh.Trimesh | None = None,
     layer: str | list[str] = "BEAD",
     **options,
 ) -> list[BeadPath]:
@@ -252,7 +301,7 @@ def read_bead_path(
     ----------
     dxf : path-like, optional
         The drawing. Without it the bead follows the glass mesh's outer top edge, ``edge_offset`` inside.
-    mesh : path-like or GlassMesh, optional
+    mesh : path-like, GlassMesh or trimesh.Trimesh, optional
         The glass (STL, OBJ, PLY, glTF...) in W. Without it the path lies in the DXF plane z = 0 with normals
         against ``project_direction``.
     layer : str or list of str
@@ -263,8 +312,11 @@ def read_bead_path(
         T_work_mesh : (4, 4) -- pose of the mesh file's frame in W (default identity).
         gap_tol : float -- ends closer than this (m) join (default 1e-4 = 0.1 mm); larger gaps are reported.
         require_closed : bool -- every contour must be closed (default True); else open beads are allowed.
-        edge_offset : float -- the layer holds the glass edge: offset it inward by this (m) (in the DXF plane;
-            along the surface for the mesh-only path). Required without a DXF.
+        edge_offset : float -- the layer holds the glass edge: offset it inward by this (m). Required without a
+            DXF (the mesh-only path offsets along the surface).
+        offset_along : "surface" | "plane" -- with a DXF and a mesh, the edge offset is measured along the glass
+            surface (default; the plane offset is widened by the surface's slope) or in the DXF plane (exact
+            arcs). Without a mesh it is in the plane.
         direction : "ccw" | "cw" | "file" -- travel direction of closed beads as seen from the bead side
             (default "ccw").
         start : "min_y" | "max_y" | "min_x" | "max_x" | "marker" | "file" | (x, y) -- where closed beads start
@@ -292,6 +344,7 @@ def read_bead_path(
     known = {
         "units", "mesh_units", "T_work_mesh", "gap_tol", "require_closed", "edge_offset", "direction", "start",
         "start_layer", "marker_max_distance", "chord_tol", "max_step", "project_direction", "crease_angle_deg",
+        "offset_along",
     }  # fmt: skip
     unknown = sorted(set(options) - known)
     if unknown:
@@ -308,6 +361,8 @@ def read_bead_path(
     glass: GlassMesh | None
     if mesh is None or isinstance(mesh, GlassMesh):
         glass = mesh
+    elif isinstance(mesh, trimesh.Trimesh):
+        glass = GlassMesh(mesh, crease_angle_deg=float(options.get("crease_angle_deg", 30.0)))
     else:
         glass = GlassMesh.load(
             mesh,
@@ -347,6 +402,15 @@ def read_bead_path(
         view_direction=direction,
     )
     meta["mesh"] = None if glass is None else glass.name
+    along = options.get("offset_along", "surface")
+    if along not in ("surface", "plane"):
+        raise InputError(f"offset_along must be 'surface' or 'plane', got {along!r}", field="offset_along")
+    edge_offset = options.get("edge_offset")
+    surface_offset = None
+    if edge_offset is not None:
+        meta["offset_along"] = along if glass is not None else "plane"
+        if along == "surface" and glass is not None:
+            surface_offset = float(edge_offset)
     return [
         project_contour(
             c,
@@ -356,6 +420,7 @@ def read_bead_path(
             direction=direction,
             bead_index=i,
             meta=meta,
+            surface_offset=surface_offset,
         )
         for i, c in enumerate(contours)
     ]
