@@ -64,10 +64,14 @@ py::tuple mesh_to_arrays(const TriangleMesh& m) {
 
 const char* shape_type(Shape::Type t) {
   switch (t) {
-    case Shape::Type::Mesh: return "mesh";
-    case Shape::Type::Box: return "box";
-    case Shape::Type::Cylinder: return "cylinder";
-    case Shape::Type::Sphere: return "sphere";
+    case Shape::Type::Mesh:
+      return "mesh";
+    case Shape::Type::Box:
+      return "box";
+    case Shape::Type::Cylinder:
+      return "cylinder";
+    case Shape::Type::Sphere:
+      return "sphere";
   }
   return "?";
 }
@@ -268,7 +272,8 @@ void bind_collision(py::module_& m) {
              return RobotScene::from_model(model, std::move(q_ref));
            }),
            py::arg("model"), py::arg("q_ref") = std::vector<double>{})
-      .def_property_readonly("scene", py::overload_cast<>(&RobotScene::scene), py::return_value_policy::reference_internal)
+      .def_property_readonly("scene", py::overload_cast<>(&RobotScene::scene),
+                             py::return_value_policy::reference_internal)
       .def_property_readonly("dof", &RobotScene::dof)
       .def_property_readonly("link_names", &RobotScene::link_names)
       .def("link_frame", &RobotScene::link_frame, py::arg("link"))
@@ -310,7 +315,15 @@ void bind_collision(py::module_& m) {
             if (dq.size() != r.dof()) throw py::value_error("dq: expected one value per joint");
             return r.swept_bound(body, dq.data());
           },
-          py::arg("body"), py::arg("dq"))
+          py::arg("body"), py::arg("dq"), "bound (m) on any point's path for joint moves dq, any configuration")
+      .def(
+          "segment_swept_bound",
+          [](const RobotScene& r, int body, const std::vector<double>& q_a, const std::vector<double>& q_b) {
+            if (q_a.size() != r.dof() || q_b.size() != r.dof())
+              throw py::value_error("q_a, q_b: expected one value per joint");
+            return r.swept_bound(body, q_a.data(), q_b.data());
+          },
+          py::arg("body"), py::arg("q_a"), py::arg("q_b"), "bound (m) on any point's path along q_a -> q_b")
       .def(
           "check_motion",
           [](const RobotScene& r, const CArray& q, double max_step, bool first_only) {

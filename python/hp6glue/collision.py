@@ -35,6 +35,7 @@ from . import _core
 from .errors import InputError
 
 __all__ = [
+    "DEFAULT_NOZZLE_CLEARANCE",
     "CheckResult",
     "DistanceResult",
     "MotionResult",
@@ -45,6 +46,10 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+#: Default nozzle-to-work-piece clearance margin (m) used by :meth:`Scene.add_work_piece`: below the
+#: few-millimetre stand-off of a glue bead, above the 1 mm motion-check step. [U] a cell setting.
+DEFAULT_NOZZLE_CLEARANCE = 0.002
 
 
 def translation(x: float, y: float, z: float) -> Array:
@@ -285,7 +290,9 @@ class Scene:
         self._core.allow_adjacent()
         return index
 
-    def add_box(self, name: str, size: ArrayLike, pose: ArrayLike | None = None, link: str | None = None) -> int:
+    def add_box(
+        self, name: str, size: ArrayLike, pose: ArrayLike | None = None, link: str | None = None
+    ) -> int:
         """Box with edge lengths ``size`` (3,) m, centred at ``pose`` (in R, or in ``link``'s frame)."""
         return self._add(name, _core.Shape.box(np.asarray(size, dtype=float)), pose, link)
 
@@ -295,7 +302,9 @@ class Scene:
         """Cylinder along its z axis, centred at ``pose``."""
         return self._add(name, _core.Shape.cylinder(radius, length), pose, link)
 
-    def add_sphere(self, name: str, radius: float, pose: ArrayLike | None = None, link: str | None = None) -> int:
+    def add_sphere(
+        self, name: str, radius: float, pose: ArrayLike | None = None, link: str | None = None
+    ) -> int:
         return self._add(name, _core.Shape.sphere(radius), pose, link)
 
     def add_mesh(
@@ -339,6 +348,22 @@ class Scene:
         self.add_mesh(nozzle, tool.nozzle_mesh, tool.T_flange_tool, link=link, scale=tool.scale)
         self.tool = tool
         return body, nozzle
+
+    def add_work_piece(
+        self,
+        name: str,
+        mesh: Any,
+        pose: ArrayLike | None = None,
+        scale: float | ArrayLike = 1.0,
+        clearance: float = DEFAULT_NOZZLE_CLEARANCE,
+    ) -> int:
+        """Add the work piece (the glass) as a fixed mesh and check the tool's nozzle against it as a
+        clearance of ``clearance`` m (call :meth:`attach_tool` first)."""
+        if not hasattr(self, "tool"):
+            raise ValueError("add_work_piece: attach the tool first (its nozzle gets the clearance)")
+        index = self.add_mesh(name, mesh, pose, scale=scale)
+        self.set_clearance(f"{self.tool.name}_nozzle", name, clearance)
+        return index
 
     def set_body_pose(self, name: str, pose: ArrayLike) -> None:
         """Move a body on its frame (e.g. the glass on its fixture)."""
