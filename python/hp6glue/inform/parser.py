@@ -35,7 +35,7 @@ from .model import (
     Wait,
 )
 
-__all__ = ["parse_job", "parse_instruction"]
+__all__ = ["parse_instruction", "parse_job"]
 
 _LINE_BREAK = re.compile(r"\r\n|\r|\n")
 _POSITION = re.compile(r"^(C|BC|EC|P|BP|EX)(\d+)=(.*)$")
@@ -168,13 +168,15 @@ def _header_value(line: str, key: str) -> str | None:
     return None
 
 
-def parse_job(path_or_text: str | bytes | os.PathLike[str]) -> Job:
+def parse_job(path_or_text: str | bytes | os.PathLike[str], v_unit: str | None = None) -> Job:
     """Read an INFORM job from a file path, its bytes or its text.
 
     Parameters
     ----------
     path_or_text : str, bytes or path-like
         A path, or the job itself (a string containing a line break or starting with ``/JOB``).
+    v_unit : {"mm/s", "cm/min"}, optional
+        The controller's unit of ``V=`` if known (a file does not say); stored as ``Job.v_unit``.
 
     Returns
     -------
@@ -216,7 +218,9 @@ def parse_job(path_or_text: str | bytes | os.PathLike[str]) -> Job:
         )
         raise lines.error(f"///NPOS does not match the position tables ({diff})", npos_line, "NPOS")
 
-    job = Job(name=name, positions=positions, attributes=(), groups=())
+    if v_unit is not None and v_unit not in ("mm/s", "cm/min"):
+        raise ValueError(f"v_unit must be 'mm/s' or 'cm/min', got {v_unit!r}")
+    job = Job(name=name, positions=positions, attributes=(), groups=(), v_unit=v_unit)  # type: ignore[arg-type]
     _parse_inst_header(lines, job)
     job.instructions = _parse_instructions(lines)
     return job
@@ -322,7 +326,7 @@ def _parse_inst_header(lines: _Lines, job: Job) -> None:
                 job.date = datetime.strptime(value, _DATE_FORMAT)
             except ValueError:
                 raise lines.error(f"expected 'YYYY/MM/DD HH:MM', got {value!r}", number, "DATE") from None
-        elif line.startswith("///COMM"):
+        elif line == "///COMM" or line.startswith("///COMM "):
             job.comment = raw.rstrip("\r\n")[raw.index("///COMM") + 7 :].removeprefix(" ")
         elif (value := _header_value(line, "///ATTR")) is not None:
             job.attributes = tuple(a.strip() for a in value.split(",") if a.strip())
@@ -345,7 +349,7 @@ def _parse_instructions(lines: _Lines) -> list[Instruction]:
         item = lines.peek()
         if item is None:
             raise lines.error("the job has no END", len(lines.lines))
-        number, raw = item
+        _, raw = item
         lines.i += 1
         if raw.strip() == "END":
             break

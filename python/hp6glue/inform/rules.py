@@ -11,10 +11,10 @@ import math
 from dataclasses import dataclass
 
 from ..errors import ValidationError
-from .model import Call, Job, Move, PosRef
+from .model import Call, Dout, Job, Move, PosRef, Pulse, Timer, Wait
 from .profiles import V_UNITS, ControllerProfile, WriteOptions
 
-__all__ = ["RULES", "RuleViolation", "check_job", "raise_for_violations", "check_name"]
+__all__ = ["RULES", "RuleViolation", "check_job", "check_name", "raise_for_violations"]
 
 #: Every rule name and what it requires.
 RULES: dict[str, str] = {
@@ -38,6 +38,8 @@ RULES: dict[str, str] = {
     "speed-vr": "VR= inside rotation_speed_range_deg_s",
     "v-unit": "the unit of V= is configured (mm/s or cm/min) and consistent",
     "call-name": "CALL JOB: names follow the job-name rules",
+    "time-range": "T= of TIMER, PULSE and WAIT (2 decimals) inside time_range_s",
+    "signal-range": "OT#() / IN#() numbers inside signal_range",
     "max-points": "at most max_points position lines per job (longer programs are split)",
     "ascii": "the job text is ASCII only",
 }
@@ -122,7 +124,11 @@ def check_job(job: Job, profile: ControllerProfile, opts: WriteOptions) -> list[
         seen.add(key)
         digits = 5 if pos.kind in ("C", "BC", "EC") else profile.p_digits
         if not 0 <= pos.index < 10**digits:
-            out.append(RuleViolation("position-number", f"{where}: number {pos.index} needs more than {digits} digits"))
+            out.append(
+                RuleViolation(
+                    "position-number", f"{where}: number {pos.index} needs more than {digits} digits"
+                )
+            )
         if pos.tool is not None and not profile.tool_range[0] <= pos.tool <= profile.tool_range[1]:
             lo, hi = profile.tool_range
             out.append(RuleViolation("tool-range", f"{where}: ///TOOL {pos.tool} outside {lo}..{hi} ({p})"))
@@ -138,12 +144,17 @@ def check_job(job: Job, profile: ControllerProfile, opts: WriteOptions) -> list[
             if not pos.values or not all(
                 isinstance(v, int) or (isinstance(v, float) and v.is_integer()) for v in pos.values
             ):
-                out.append(RuleViolation("values", f"{where}: PULSE values must be integers, got {pos.values}"))
+                out.append(
+                    RuleViolation("values", f"{where}: PULSE values must be integers, got {pos.values}")
+                )
         else:
             needed = 6 if pos.kind in ("C", "P") else None
             if needed is not None and len(pos.values) != needed:
                 out.append(
-                    RuleViolation("values", f"{where}: RECTAN needs {needed} values (X,Y,Z,Rx,Ry,Rz), got {len(pos.values)}")
+                    RuleViolation(
+                        "values",
+                        f"{where}: RECTAN needs {needed} values (X,Y,Z,Rx,Ry,Rz), got {len(pos.values)}",
+                    )
                 )
             if not all(math.isfinite(v) for v in pos.values):
                 out.append(RuleViolation("values", f"{where}: values must be finite, got {pos.values}"))
@@ -159,7 +170,11 @@ def check_job(job: Job, profile: ControllerProfile, opts: WriteOptions) -> list[
                         )
                     )
                 if any(v not in (0, 1) for v in pos.rconf):
-                    out.append(RuleViolation("rconf-flags", f"{where}: ///RCONF values must be 0 or 1, got {pos.rconf}"))
+                    out.append(
+                        RuleViolation(
+                            "rconf-flags", f"{where}: ///RCONF values must be 0 or 1, got {pos.rconf}"
+                        )
+                    )
 
     if len(job.positions) > opts.max_points:
         out.append(
@@ -191,10 +206,31 @@ def _check_instructions(
     for number, ins in enumerate(job.instructions, start=1):
         if isinstance(ins, Call):
             out += [
-                RuleViolation(v.name, f"instruction {number} (CALL): {v.message}")
+                RuleViolation("call-name", f"instruction {number} (CALL): {v.message}")
                 for v in check_name(ins.job, profile, "called job")
             ]
             continue
+        if isinstance(ins, (Dout, Pulse, Wait)):
+            lo, hi = opts.signal_range
+            if not lo <= ins.signal <= hi:
+                port = getattr(ins, "port", "OT")
+                out.append(
+                    RuleViolation(
+                        "signal-range",
+                        f"instruction {number} ({type(ins).__name__.upper()}): {port}#({ins.signal}) "
+                        f"outside {lo}..{hi}",
+                    )
+                )
+        if isinstance(ins, (Timer, Pulse, Wait)):
+            seconds = ins.seconds if isinstance(ins, (Timer, Pulse)) else ins.timeout
+            lo, hi = opts.time_range_s
+            if seconds is not None and not _in(round(seconds, 2), lo, hi):
+                out.append(
+                    RuleViolation(
+                        "time-range",
+                        f"instruction {number} ({type(ins).__name__.upper()}): T={seconds} s outside {lo}..{hi} s",
+                    )
+                )
         if not isinstance(ins, Move):
             continue
         move: Move | None = ins
@@ -218,7 +254,9 @@ def _check_instructions(
                 elif s.kind == "VR":
                     lo, hi = opts.rotation_speed_range_deg_s
                     if not _in(s.value, lo, hi):
-                        out.append(RuleViolation("speed-vr", f"{where}: VR={s.value} deg/s outside {lo}..{hi}"))
+                        out.append(
+                            RuleViolation("speed-vr", f"{where}: VR={s.value} deg/s outside {lo}..{hi}")
+                        )
                 elif s.kind == "V":
                     if v_unit is None:
                         if not unit_reported:
@@ -251,5 +289,20 @@ def raise_for_violations(job: Job, profile: ControllerProfile, violations: list[
     first = violations[0]
     more = f" (and {len(violations) - 1} more)" if len(violations) > 1 else ""
     lines = [f"job {job.name!r} breaks {profile.name} rule {first.name}: {first.message}{more}"]
-    lines += [f"  - {v}" for v in violations]
+    lines += [f"  - {line}" for line in summarize_violations(violations)]
     raise ValidationError("\n".join(lines), checks=violations)
+
+
+def summarize_violations(violations: list[RuleViolation], per_rule: int = 3) -> list[str]:
+    """One line per violation, at most ``per_rule`` per rule followed by ``... and N more <rule>``."""
+    shown: dict[str, int] = {}
+    hidden: dict[str, int] = {}
+    lines = []
+    for v in violations:
+        if shown.get(v.name, 0) < per_rule:
+            shown[v.name] = shown.get(v.name, 0) + 1
+            lines.append(str(v))
+        else:
+            hidden[v.name] = hidden.get(v.name, 0) + 1
+    lines += [f"... and {n} more {name}" for name, n in hidden.items()]
+    return lines
