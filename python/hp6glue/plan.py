@@ -886,23 +886,23 @@ def program_to_job(
 
 def write_program(
     program: RobotProgram, path: str | Path, *, force: bool = False, name: str | None = None, date: Any = None
-) -> list[Path]:
-    """Write a program as .JBI job(s) through the INFORM writer, atomically (split into parts called from a
-    main job above the controller's maximum number of points).
+) -> Path:
+    """Write a program as a .JBI job through the INFORM writer, atomically (split into parts called from a
+    main job above the controller's maximum number of points; the parts are written next to it, first).
 
     A failing program is refused (:class:`~hp6glue.errors.ValidationError`) unless ``force``; a forced job's
     comments list every failure.
 
     Returns
     -------
-    list of Path
-        The files written, main job last.
+    Path
+        The main job (the parts, if any, are ``PATH.parent / <part name>.JBI``).
     """
     from . import inform
 
     job = program_to_job(program, force=force, name=name, date=date)
     cc = program.cell.controller
-    return inform.save_job(
+    files = inform.save_job(
         job,
         path,
         controller=cc.type if cc.type in ("NX100", "DX200") else "DX200",
@@ -910,6 +910,7 @@ def write_program(
         v_unit=cc.speed_unit,
         rconf_length=cc.rconf_length,
     )
+    return Path(files[-1])
 
 
 # ---- fidelity against ground truth ----------------------------------------------------------------------
