@@ -24,6 +24,7 @@ Rx(work) @ Rz(spin)``. This module never imports :mod:`hp6glue.plan`.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Sequence
@@ -246,7 +247,8 @@ class Registration:
     coverage : float
         Fraction of the path's length that the demonstration passes over.
     z_bias : tuple of (power, coefficient)
-        The source-z bias model ``b(d) = sum c_k d**k`` (m, d in m) estimated with the pose.
+        The source-z bias model ``b(d) = sum c_k min(d, z_bias_saturation)**k`` (m, d in m) estimated with
+        the pose.
     samples : int
         Samples used.
     """
@@ -259,10 +261,11 @@ class Registration:
     coverage: float = math.nan
     z_bias: tuple[tuple[int, float], ...] = ()
     samples: int = 0
+    z_bias_saturation: float = math.inf
 
     def z_bias_at(self, p_sensor: Array) -> Array:
         """The estimated source-z bias (m) at source-frame sensor positions (N, 3) -> (N,)."""
-        d = np.linalg.norm(np.asarray(p_sensor, dtype=np.float64), axis=1)
+        d = np.minimum(np.linalg.norm(np.asarray(p_sensor, dtype=np.float64), axis=1), self.z_bias_saturation)
         b = np.zeros(len(d))
         for k, c in self.z_bias:
             b += c * d**k
@@ -467,6 +470,7 @@ def register_demonstration(
     min_coverage: float = 0.8,
     standoff: float = 0.0,
     p_sensor: Array | None = None,
+    bias_saturation: Sequence[float] = (math.inf, 1.2, 1.0, 0.8),
 ) -> Registration:
     """Estimate ``T_work_source`` from the tip trajectory alone (automatic registration).
 
@@ -504,6 +508,8 @@ def register_demonstration(
     p_sensor : ndarray (N, 3), optional
         Sensor (marker) positions in the source frame: the z error grows with their distance from the
         source (default: the tip positions).
+    bias_saturation : sequence of float
+        Candidate distances (m) beyond which the z bias stops growing (``inf``: never); the best fit wins.
 
     Raises
     ------
@@ -555,27 +561,66 @@ def register_demonstration(
         near.sort(key=lambda r: _start_distance(rigid, r[1], p[idx], paths))
     x = np.concatenate([near[0][1], np.zeros(nb)])
     # Then with the z-bias model and the small z weight, on the samples that lie on the path (the approach
-    # and lead-out above the glass would pull the height): trimmed, twice.
-    for _ in range(2):
-        R, tr, bias = full.unpack(x)
-        pw = (full.corrected(bias) - tr) @ R
-        _, _, lat, hgt = _lateral(paths, pw)
-        h0 = np.median(hgt)
-        mad = 1.4826 * np.median(np.abs(hgt - h0)) + 1e-4
-        inl = (np.abs(lat) < inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
-        if inl.sum() < 20:
-            break
-        sub = _Aligner(
-            p[idx][inl],
+    # and lead-out above the glass would pull the height): trimmed, twice. The bias may saturate with the
+    # distance (the paper: "reaching 60 mm"): each saturation distance is fitted, the best robust fit on a
+    # common set of samples wins.
+    x_rigid = x
+    best: tuple[float, Array, float] | None = None
+    common: NDArray[np.bool_] | None = None
+    for sat in bias_saturation:
+        d_sat = np.minimum(dist, sat)
+        al = _Aligner(
+            p[idx], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6, distance=d_sat[idx]
+        )
+        xs = x_rigid
+        inl = np.ones(len(idx), bool)
+        for _ in range(2):
+            R, tr, bias = al.unpack(xs)
+            pw = (al.corrected(bias) - tr) @ R
+            _, _, lat, hgt = _lateral(paths, pw)
+            h0 = np.median(hgt)
+            mad = 1.4826 * np.median(np.abs(hgt - h0)) + 1e-4
+            inl = (np.abs(lat) < inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
+            if inl.sum() < 20:
+                break
+            sub = _Aligner(
+                p[idx][inl],
+                cloud,
+                cloud_t,
+                z_weight,
+                bias_powers,
+                f_scale=0.005,
+                bias_prior=1e-6,
+                distance=d_sat[idx][inl],
+            )
+            xs, _ = sub.solve(xs, iterations=10)
+        if common is None:
+            common = inl
+        judge = _Aligner(
+            p[idx][common],
             cloud,
             cloud_t,
             z_weight,
             bias_powers,
             f_scale=0.005,
-            bias_prior=1e-6,
-            distance=dist[idx][inl],
+            bias_prior=0.0,
+            distance=d_sat[idx][common],
         )
-        x, _ = sub.solve(x, iterations=10)
+        score = judge.step(xs)[1]
+        if best is None or score < best[0]:
+            best = (score, xs, float(sat))
+    assert best is not None
+    x, saturation = best[1], best[2]
+    full = _Aligner(
+        p[idx],
+        cloud,
+        cloud_t,
+        z_weight,
+        bias_powers,
+        f_scale=0.005,
+        bias_prior=1e-6,
+        distance=np.minimum(dist, saturation)[idx],
+    )
     R, tr, bias = full.unpack(x)
     T_sw = np.eye(4)
     T_sw[:3, :3] = R
@@ -585,6 +630,7 @@ def register_demonstration(
         T_ws,
         "automatic",
         z_bias=tuple(zip(tuple(bias_powers), map(float, bias), strict=True)),
+        z_bias_saturation=saturation,
         samples=len(idx),
     )
     return _score_registration(
@@ -706,7 +752,9 @@ def _score_registration(
     coverage = cov_total / len_total
     rms_xy = float(np.sqrt(np.mean(lat[inl] ** 2))) if inl.any() else math.inf
     rms_z = float(np.sqrt(np.mean(hgt[inl] ** 2))) if inl.any() else math.inf
-    out = Registration(reg.T_work_source, reg.method, rms_xy, rms_z, frac, coverage, reg.z_bias, reg.samples)
+    out = dataclasses.replace(
+        reg, residual_xy_rms=rms_xy, residual_z_rms=rms_z, inlier_fraction=frac, coverage=coverage
+    )
     if check and (rms_xy > max_residual_xy or coverage < min_coverage):
         raise ValidationError(
             f"the demonstration does not follow the bead path: after {reg.method} registration the lateral "
