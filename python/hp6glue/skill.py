@@ -567,35 +567,57 @@ def register_demonstration(
     x_rigid = x
     best: tuple[float, Array, float] | None = None
     common: NDArray[np.bool_] | None = None
+    x_first = x_rigid
     for sat in bias_saturation:
         d_sat = np.minimum(dist, sat)
-        al = _Aligner(
-            p[idx], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6, distance=d_sat[idx]
-        )
-        xs = x_rigid
-        inl = np.ones(len(idx), bool)
-        for _ in range(2):
-            R, tr, bias = al.unpack(xs)
-            pw = (al.corrected(bias) - tr) @ R
-            _, _, lat, hgt = _lateral(paths, pw)
-            h0 = np.median(hgt)
-            mad = 1.4826 * np.median(np.abs(hgt - h0)) + 1e-4
-            inl = (np.abs(lat) < inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
-            if inl.sum() < 20:
-                break
-            sub = _Aligner(
-                p[idx][inl],
+        if common is None:
+            al = _Aligner(
+                p[idx],
                 cloud,
                 cloud_t,
                 z_weight,
                 bias_powers,
                 f_scale=0.005,
                 bias_prior=1e-6,
-                distance=d_sat[idx][inl],
+                distance=d_sat[idx],
             )
-            xs, _ = sub.solve(xs, iterations=10)
-        if common is None:
+            xs = x_rigid
+            inl = np.ones(len(idx), bool)
+            for _ in range(2):
+                R, tr, bias = al.unpack(xs)
+                pw = (al.corrected(bias) - tr) @ R
+                _, _, lat, hgt = _lateral(paths, pw)
+                h0 = np.median(hgt)
+                mad = 1.4826 * np.median(np.abs(hgt - h0)) + 1e-4
+                inl = (np.abs(lat) < inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
+                if inl.sum() < 20:
+                    break
+                sub = _Aligner(
+                    p[idx][inl],
+                    cloud,
+                    cloud_t,
+                    z_weight,
+                    bias_powers,
+                    f_scale=0.005,
+                    bias_prior=1e-6,
+                    distance=d_sat[idx][inl],
+                )
+                xs, _ = sub.solve(xs, iterations=10)
             common = inl
+            x_first = xs
+        else:
+            # the other saturation distances: on the same trimmed samples, from the first fit
+            sub = _Aligner(
+                p[idx][common],
+                cloud,
+                cloud_t,
+                z_weight,
+                bias_powers,
+                f_scale=0.005,
+                bias_prior=1e-6,
+                distance=d_sat[idx][common],
+            )
+            xs, _ = sub.solve(x_first, iterations=6)
         judge = _Aligner(
             p[idx][common],
             cloud,

@@ -52,7 +52,7 @@ def test_random_demonstration(scores, seed):
     assert f.axis_rms_deg <= 1.5 and f.axis_max_deg <= 4.5, f
     assert f.orientation_rms_deg <= 1.7, f
     assert f.speed_rms_interior_pct <= 6.5 and f.speed_rms_pct <= 9.0, f
-    assert f.registration_mm <= 4.5 and f.registration_deg <= 1.2, f
+    assert f.registration_mm <= 2.0 and f.registration_deg <= 0.5, f
 
 
 def test_aggregate(scores):
