@@ -1399,7 +1399,7 @@ def transfer_skill(
     calibration: Any = None,
     *,
     speed_tol: float = 0.02,
-    dense_step: float = 0.001,
+    dense_step: float = 0.0005,
 ) -> ToolPath:
     """Demonstration + CAD bead paths + cell -> :class:`ToolPath` (poses in the work frame).
 
