@@ -280,3 +280,34 @@ def test_gun_lead_and_lag_place_events(path):
     )
     # to within one dense step (1 mm at about 40 mm/s)
     assert seg_t.sum() == pytest.approx(0.5, abs=0.03)
+
+
+def test_two_beads_in_the_order_demonstrated(cell):
+    outer = S.rounded_rectangle()
+    inner = S.rounded_rectangle(width=0.4, height=0.2, radius=0.05)
+    inner.bead = 1
+    T = S.demonstration(outer, seed=11).T_work_source
+    d_in = S.demonstration(inner, seed=12, T_work_source=T)
+    d_out = S.demonstration(outer, seed=13, T_work_source=T)
+    # the worker glues the inner bead first, then the outer one
+    demo = S.SynthDemo(
+        np.concatenate([d_in.t, d_in.t[-1] + 1.0 + d_out.t]),
+        np.vstack([d_in.position, d_out.position]),
+        np.vstack([d_in.quaternion, d_out.quaternion]),
+    )
+    tp = skill.transfer_skill(demo, [outer, inner], cell)
+    assert [b.bead for b in tp.beads] == [1, 0]
+    assert tp.beads[0].t_end < tp.beads[1].t_start
+    assert [e.on for e in tp.events] == [True, False, True, False]
+    assert [e.index for e in tp.events] == [
+        tp.beads[0].first,
+        tp.beads[0].last,
+        tp.beads[1].first,
+        tp.beads[1].last,
+    ]
+    kinds = list(tp.kind)
+    assert kinds[0] == "approach" and kinds[tp.beads[0].last + 1] == "retract"
+    assert kinds[tp.beads[1].first - 1] == "approach" and kinds[-1] == "retract"
+    for info, (dp, prof, _) in zip(tp.beads, tp.profiles, strict=True):
+        assert dp.bead == info.bead
+        assert prof.s[-1] - prof.s[0] == pytest.approx(dp.length, abs=0.01)
