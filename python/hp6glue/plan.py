@@ -864,7 +864,11 @@ def program_to_job(
         if len(fails) > 50:
             events.insert(0, inform.IoEvent(0, inform.Comment(f"... and {len(fails) - 50} more failures")))
         events.insert(0, inform.IoEvent(0, inform.Comment("FORCED JOB: the program failed these checks")))
-    pl = [0 if k != "bead" or i in (0, M - 1) else cc.pl_bead for i, k in enumerate(program.kind)]
+    # PL=0 (exact stop) where the gun switches and at the ends of every bead; blending inside beads
+    stops = {0, M - 1} | {ev.index for ev in program.events}
+    for info in program.tool_path.beads:
+        stops |= {info.first, info.last}
+    pl = [0 if (k != "bead" or i in stops) else cc.pl_bead for i, k in enumerate(program.kind)]
     return inform.job_from_program(
         name or cc.job_name,
         positions,

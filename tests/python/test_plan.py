@@ -17,6 +17,8 @@ from hp6glue.cell import EnvironmentObject, load_cell, pose_matrix
 from hp6glue.errors import ValidationError
 
 sys.path.insert(0, str(Path(__file__).parent))
+import itertools
+
 import sim_cases as C
 
 
@@ -92,6 +94,11 @@ def test_job_is_written_and_parses_back(example, tmp_path):
     text = "".join(f.read_text(encoding="ascii") for f in files)
     assert "DOUT OT#(1) ON" in text and "DOUT OT#(1) OFF" in text
     assert text.count("MOVL") >= prog.motion.count("MOVL")
+    # the robot stops exactly (PL=0) where the gun switches
+    lines = [ln for ln in text.splitlines() if ln.startswith(("MOV", "DOUT"))]
+    for a, b in itertools.pairwise(lines):
+        if b.startswith("DOUT"):
+            assert a.endswith("PL=0"), a
     # the positions read back reproduce the program's (USER frame = work frame), to the file's rounding
     jobs = [inform.parse_job(f.read_text(encoding="ascii")) for f in files]
     n = sum(len([p for p in j.positions if getattr(p, "kind", "C") == "C"]) for j in jobs)
