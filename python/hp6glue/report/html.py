@@ -1,0 +1,167 @@
+"""Renders :class:`~hp6glue.report.model.ReportData` into one self-contained HTML file.
+
+Everything is inline: CSS, SVG plots, the scene as JSON, and three.js from meshcat's viewer bundle
+(``meshcat/viewer/dist/main.min.js``, which exports ``MeshCat.THREE``), read from the installed meshcat
+package without importing it (meshcat's Python side pulls in zmq and tornado, which we do not need).
+The page loads nothing from the network.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import json
+import os
+from importlib import resources
+from pathlib import Path
+
+import jinja2
+import numpy as np
+from markupsafe import Markup
+
+from .. import __version__
+from ..io import atomic_write
+from .model import Check, ReportData, Scene
+from .svg import render_plot
+
+THREE_BUNDLE = ("meshcat", "viewer/dist/main.min.js")
+
+
+@functools.cache
+def three_js_source() -> str:
+    """The three.js bundle's text (meshcat's UMD build, global ``MeshCat.THREE``).
+
+    Raises
+    ------
+    RuntimeError
+        When the meshcat package (a dependency of hp6glue) is not installed or lacks its bundle.
+    """
+    package, rel = THREE_BUNDLE
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        raise RuntimeError(f"the {package} package is not installed: reinstall hp6glue with its dependencies")
+    path = Path(next(iter(spec.submodule_search_locations))) / rel
+    if not path.is_file():
+        raise RuntimeError(f"{path} is missing: the {package} package has no viewer bundle")
+    text = path.read_text(encoding="utf-8")
+    if "</script" in text.lower():  # would end the inline <script> early
+        raise RuntimeError(f"{path} contains '</script' and cannot be inlined")
+    return text
+
+
+@functools.cache
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.FunctionLoader(
+            lambda name: (
+                resources.files("hp6glue.report").joinpath("templates", name).read_text(encoding="utf-8")
+            )
+        ),
+        autoescape=True,
+        trim_blocks=False,
+        undefined=jinja2.StrictUndefined,
+    )
+
+
+def _round(a: np.ndarray, decimals: int = 5) -> list:
+    """Flattened, rounded (10 µm in m) so the JSON stays small; NaN is not valid JSON, so it is refused."""
+    a = np.asarray(a, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise ValueError("the scene contains NaN or infinite coordinates")
+    return np.round(a, decimals).reshape(-1).tolist()
+
+
+def scene_json(scene: Scene) -> str:
+    """The scene as the JSON the viewer script reads (row-major 4x4 matrices, flat coordinate lists)."""
+    k, p = scene.robot_points.shape[:2]
+    radii = np.full(max(p - 1, 0), scene.link_radius_m)
+    if p >= 3:
+        radii[-1] *= 0.25  # the tool: thin
+        radii[-2] *= 0.6  # the wrist
+    data = {
+        "meshes": [
+            {
+                "name": m.name,
+                "color": m.color,
+                "opacity": float(m.opacity),
+                "flat": len(m.faces) < 200,  # boxes and blocks read better flat-shaded
+                "positions": _round(m.vertices),
+                "indices": m.faces.reshape(-1).tolist(),
+                "matrix": _round(m.T_world_mesh, 6),
+            }
+            for m in scene.meshes
+        ],
+        "beads": [_round(b) for b in scene.beads],
+        "bead_radius": 0.002,
+        "robot": {"K": int(k), "P": int(p), "points": _round(scene.robot_points), "radii": radii.tolist()},
+        "tools": _round(scene.tool_poses, 6),
+        "waypoints": _round(scene.waypoint_frames, 6),
+        "labels": list(scene.pose_labels),
+        "frame_size": float(scene.frame_size_m),
+    }
+    # "</" inside an inline <script> could close it; JSON allows the escaped form.
+    return json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+
+
+def _margin_text(c: Check) -> str:
+    m = float(c.margin)
+    if not np.isfinite(m):
+        return "—"
+    return f"{m:+.3g} {c.unit}".strip()
+
+
+def _verdict(data: ReportData) -> tuple[str, str]:
+    failed = [c for c in data.checks if not c.passed]
+    if not data.checks:
+        return "none", "NOT VALIDATED — no check could be run (see the notes)."
+    if failed:
+        names = ", ".join(dict.fromkeys(c.name for c in failed))
+        return "fail", f"NOT SAFE TO RUN — {len(failed)} of {len(data.checks)} checks failed: {names}."
+    return "ok", f"Safe to run in this cell — all {len(data.checks)} checks passed."
+
+
+def render_report(data: ReportData, *, view_only: bool = False) -> str:
+    """The report (or, with ``view_only``, just the 3D view) as one HTML string."""
+    verdict_class, verdict = _verdict(data)
+    checks = [
+        {
+            "name": c.name,
+            "passed": c.passed,
+            "margin_text": _margin_text(c),
+            "where": c.where,
+            "detail": c.detail,
+        }
+        for c in data.sorted_checks()
+    ]
+    has_scene = data.scene is not None
+    viewer_js = resources.files("hp6glue.report").joinpath("viewer.js").read_text(encoding="utf-8")
+    return (
+        _environment()
+        .get_template("report.html.j2")
+        .render(
+            title=data.title,
+            version=__version__,
+            generated=data.generated,
+            view_only=view_only,
+            verdict=verdict,
+            verdict_class=verdict_class,
+            facts=data.facts,
+            notes=data.notes,
+            checks=checks,
+            n_failed=sum(not c.passed for c in data.checks),
+            plots=[Markup(render_plot(p, f"plot{i}")) for i, p in enumerate(data.plots)],
+            has_scene=has_scene,
+            scene_json=Markup(scene_json(data.scene)) if has_scene else "",
+            three_js=Markup(three_js_source()) if has_scene else "",
+            viewer_js=Markup(viewer_js),
+        )
+    )
+
+
+def write_report(data: ReportData, path: str | os.PathLike[str], *, view_only: bool = False) -> Path:
+    """Render and write atomically; returns the path written."""
+    html = render_report(data, view_only=view_only)
+    target = Path(path)
+    with atomic_write(target, "w", encoding="utf-8", newline="\n") as f:
+        f.write(html)
+    return target
