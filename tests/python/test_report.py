@@ -378,3 +378,21 @@ def test_view_only_page_renders(browser, tmp_path):
     facts = check_page_in_browser(browser, path, "view-synthetic.png")
     assert facts["poses"] == 5
     assert browser.evaluate("document.querySelectorAll('svg').length") == 0
+
+
+def test_real_hp6_meshes_posed_along_a_program(browser, tmp_path):
+    """The bundled HP6's link meshes, posed by FK at each pose: the slider moves the real robot."""
+    import hp6glue
+    from hp6glue.pipeline import robot_scene
+
+    robot = hp6glue.Robot.hp6()
+    q = np.zeros((30, 6))
+    q[:, 0] = np.linspace(-0.8, 0.8, 30)
+    q[:, 1], q[:, 2], q[:, 4] = 0.3, -0.2, -1.0
+    scene = robot_scene(robot, q, np.eye(4), T_flange_tcp=_translate(0, 0, 0.45))
+    assert scene.link_poses.shape == (30, 7, 4, 4) and len(scene.robot_meshes) == 7
+    # The TCP frames drawn are FK of the program's joints composed with the tool.
+    np.testing.assert_allclose(scene.tool_poses, robot.fk(q, "tool0") @ _translate(0, 0, 0.45), atol=1e-12)
+    path = write_report(ReportData("HP6", scene=scene), tmp_path / "hp6.html", view_only=True)
+    facts = check_page_in_browser(browser, path, "view-hp6.png")
+    assert facts["poses"] == 30 and facts["changed"] > 0.005

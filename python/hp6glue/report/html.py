@@ -21,7 +21,7 @@ from markupsafe import Markup
 
 from .. import __version__
 from ..io import atomic_write
-from .model import Check, ReportData, Scene
+from .model import Check, ReportData, Scene, SceneMesh
 from .svg import render_plot
 
 THREE_BUNDLE = ("meshcat", "viewer/dist/main.min.js")
@@ -71,6 +71,18 @@ def _round(a: np.ndarray, decimals: int = 5) -> list:
     return np.round(a, decimals).reshape(-1).tolist()
 
 
+def _mesh_json(m: SceneMesh) -> dict:
+    return {
+        "name": m.name,
+        "color": m.color,
+        "opacity": float(m.opacity),
+        "flat": len(m.faces) < 200,  # boxes and blocks read better flat-shaded
+        "positions": _round(m.vertices),
+        "indices": m.faces.reshape(-1).tolist(),
+        "matrix": _round(m.T_world_mesh, 6),
+    }
+
+
 def scene_json(scene: Scene) -> str:
     """The scene as the JSON the viewer script reads (row-major 4x4 matrices, flat coordinate lists)."""
     k, p = scene.robot_points.shape[:2]
@@ -79,18 +91,9 @@ def scene_json(scene: Scene) -> str:
         radii[-1] *= 0.25  # the tool: thin
         radii[-2] *= 0.6  # the wrist
     data = {
-        "meshes": [
-            {
-                "name": m.name,
-                "color": m.color,
-                "opacity": float(m.opacity),
-                "flat": len(m.faces) < 200,  # boxes and blocks read better flat-shaded
-                "positions": _round(m.vertices),
-                "indices": m.faces.reshape(-1).tolist(),
-                "matrix": _round(m.T_world_mesh, 6),
-            }
-            for m in scene.meshes
-        ],
+        "meshes": [_mesh_json(m) for m in scene.meshes],
+        "robot_meshes": [_mesh_json(m) for m in scene.robot_meshes],
+        "link_poses": _round(scene.link_poses, 6) if scene.robot_meshes else [],
         "beads": [_round(b) for b in scene.beads],
         "bead_radius": 0.002,
         "robot": {"K": int(k), "P": int(p), "points": _round(scene.robot_points), "radii": radii.tolist()},

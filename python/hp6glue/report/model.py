@@ -131,6 +131,11 @@ class Scene:
         One label per pose (e.g. ``"waypoint 12, s = 0.341 m"``).
     link_radius_m : float
         Radius of the drawn links.
+    robot_meshes : list of SceneMesh
+        Optional real link (and tool) meshes; each mesh's ``T_world_mesh`` is read as ``T_link_mesh``,
+        its fixed pose in its link's frame. When given, they are drawn instead of the chain of links.
+    link_poses : (K, L, 4, 4) float array
+        ``T_world_link`` of each of the L ``robot_meshes`` at each of the K poses.
     """
 
     meshes: list[SceneMesh] = field(default_factory=list)
@@ -141,6 +146,8 @@ class Scene:
     pose_labels: list[str] = field(default_factory=list)
     link_radius_m: float = 0.04
     frame_size_m: float = 0.03
+    robot_meshes: list[SceneMesh] = field(default_factory=list)
+    link_poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 4, 4)))
 
     def __post_init__(self) -> None:
         self.beads = [np.asarray(b, dtype=float).reshape(-1, 3) for b in self.beads]
@@ -154,6 +161,14 @@ class Scene:
         k = len(self.robot_points)
         if len(self.tool_poses) not in (0, k):
             raise ValueError(f"{len(self.tool_poses)} tool poses for {k} robot poses")
+        if self.robot_meshes:
+            self.link_poses = np.asarray(self.link_poses, dtype=float).reshape(
+                -1, len(self.robot_meshes), 4, 4
+            )
+        else:
+            self.link_poses = np.zeros((k, 0, 4, 4))
+        if len(self.link_poses) != k:
+            raise ValueError(f"{len(self.link_poses)} link poses for {k} robot poses")
         if not self.pose_labels:
             self.pose_labels = [f"pose {i + 1} of {k}" for i in range(k)]
         if len(self.pose_labels) != k:

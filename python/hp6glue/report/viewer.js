@@ -42,9 +42,13 @@
     return m;
   }
 
+  // Floor grid (0.1 m squares) on z = 0 of the world, for scale and orientation.
+  const grid = new THREE.GridHelper(4, 40, 0xb8bec6, 0xdde1e6);
+  grid.rotateX(Math.PI / 2);
+  scene.add(grid);
   const content = new THREE.Group();
   scene.add(content);
-  for (const mesh of data.meshes) {
+  function buildMesh(mesh) {
     const g = new THREE.BufferGeometry();
     g.setAttribute("position", new THREE.Float32BufferAttribute(mesh.positions, 3));
     g.setIndex(mesh.indices);
@@ -57,8 +61,9 @@
     object.name = mesh.name;
     object.matrixAutoUpdate = false;
     object.matrix.copy(matrix(mesh.matrix));
-    content.add(object);
+    return object;
   }
+  for (const mesh of data.meshes) content.add(buildMesh(mesh));
 
   for (const bead of data.beads) {
     const pts = [];
@@ -105,7 +110,13 @@
   const jointMaterial = new THREE.MeshPhongMaterial({ color: 0x3a4a5a });
   const unitCylinder = new THREE.CylinderGeometry(1, 1, 1, 20);
   const unitSphere = new THREE.SphereGeometry(1, 20, 14);
-  for (let i = 0; i < P; i++) {
+  const realLinks = data.robot_meshes.map((m) => {
+    const object = buildMesh(m);
+    robot.add(object);
+    return { object: object, local: matrix(m.matrix) };
+  });
+  const L = realLinks.length;
+  for (let i = 0; i < (L ? 0 : P); i++) {
     const j = new THREE.Mesh(unitSphere, jointMaterial);
     const r = 1.15 * (data.robot.radii[Math.max(0, Math.min(i, P - 2))] || 0.02) * (i === P - 1 ? 0.5 : 1);
     j.scale.set(r, r, r);
@@ -119,15 +130,18 @@
   }
   let toolAxes = null;
   const yAxis = new THREE.Vector3(0, 1, 0);
-  function setPose(k) {
+  function applyPose(k) {
     if (!K) return;
     k = Math.max(0, Math.min(K - 1, k | 0));
+    for (let i = 0; i < L; i++) {
+      realLinks[i].object.matrix.multiplyMatrices(matrix(data.link_poses, 16 * (k * L + i)), realLinks[i].local);
+    }
     const p = data.robot.points;
     const base = k * P * 3;
-    for (let i = 0; i < P; i++) {
+    for (let i = 0; i < joints.length; i++) {
       joints[i].position.set(p[base + 3 * i], p[base + 3 * i + 1], p[base + 3 * i + 2]);
     }
-    for (let i = 0; i + 1 < P; i++) {
+    for (let i = 0; i < links.length; i++) {
       const a = joints[i].position, b = joints[i + 1].position;
       const d = new THREE.Vector3().subVectors(b, a);
       const len = d.length();
@@ -145,10 +159,15 @@
     }
     const label = document.getElementById("pose-label");
     if (label) label.textContent = data.labels[k] || "";
+  }
+  function setPose(k) {
+    applyPose(k);
     render();
   }
 
   // Orbit about the scene's centre: drag to rotate, wheel to zoom.
+  applyPose(0);
+  robot.updateMatrixWorld(true);
   const box = new THREE.Box3().setFromObject(content).union(new THREE.Box3().setFromObject(robot));
   if (K) {
     const p = data.robot.points;
