@@ -1,0 +1,45 @@
+"""Helpers shared by the pipeline subcommands (demo, run, validate, view): output and exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+EXAMPLES_FORMAT = argparse.RawDescriptionHelpFormatter
+
+
+def add_output_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout (for scripts)")
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (it is shown only on a terminal anyway)"
+    )
+
+
+def progress_enabled(args: argparse.Namespace) -> bool:
+    return sys.stderr.isatty() and not args.no_progress and not args.quiet and not args.json
+
+
+def finish(args: argparse.Namespace, outcome: Any, lines: list[str]) -> int:
+    """Print the outcome (JSON or human lines) and return 0 when every check passed, else 1."""
+    if args.json:
+        json.dump(outcome.summary(), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    elif not args.quiet:
+        for line in lines:
+            print(line)
+    return 0 if outcome.ok else 1
+
+
+def check_lines(outcome: Any, limit: int = 12) -> list[str]:
+    """One line per check, failures first, with margins."""
+    out = []
+    checks = outcome.report.sorted_checks()
+    for c in checks[:limit]:
+        mark = "ok  " if c.passed else "FAIL"
+        where = f" at {c.where}" if c.where and not c.passed else ""
+        out.append(f"  {mark} {c.name:<28} margin {c.margin:+.3g} {c.unit}{where}")
+    if len(checks) > limit:
+        out.append(f"  ... {len(checks) - limit} more in the report")
+    return out
