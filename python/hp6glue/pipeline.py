@@ -45,7 +45,7 @@ class Progress:
 
     @contextlib.contextmanager
     def stage(self, name: str) -> Iterator[None]:
-        log.info("%s", name)
+        log.debug("stage: %s", name)
         if self._bar is not None:
             self._bar.set_description(name)
         yield
@@ -215,3 +215,155 @@ def require_file(path: str | os.PathLike[str] | None, what: str) -> Path | None:
     if not p.is_file():
         raise InputError(f"{what} is not a file", path=p)
     return p
+
+
+# ---------------------------------------------------------------------------------------------- validate
+def _check_from_rule_group(rule: str, violations: list[Any], what: str) -> Check:
+    if not violations:
+        return Check(f"rule {rule}", True, math.nan, "", what)
+    first = "; ".join(v.message for v in violations[:3])
+    more = f" (+{len(violations) - 3} more)" if len(violations) > 3 else ""
+    return Check(f"rule {rule}", False, -float(len(violations)), "violations", f"{first}{more}")
+
+
+def job_fit_checks(job: Any, cell: Any) -> tuple[list[Check], list[str]]:
+    """Does a parsed job fit this cell? Compares the job's header and tables with the cell configuration
+    and runs the controller's INFORM rules (hp6glue.inform.rules); returns (checks, notes).
+
+    Each check names in its detail why a foreign job does not fit (other robots or stations, other tool
+    or user frames, another controller's RCONF, speeds outside the cell's range).
+    """
+    from .inform import rules as inform_rules
+    from .inform.profiles import resolve_options
+
+    ctl = cell.controller
+    checks: list[Check] = []
+    notes: list[str] = []
+    profile, opts = resolve_options(
+        ctl.type,
+        {
+            "v_unit": ctl.speed_unit,
+            "rconf_length": ctl.rconf_length,
+            "max_points": ctl.max_points_per_job,
+            "linear_speed_range_mm_s": (ctl.v_min * 1e3, ctl.v_max * 1e3),
+        },
+    )
+    by_rule: dict[str, list[Any]] = {}
+    for v in inform_rules.check_job(job, profile, opts):
+        by_rule.setdefault(v.name, []).append(v)
+    # The rules that decide whether this controller accepts the job; the others are listed when broken.
+    shown = ["name-length", "name-chars", "tool-range", "user-range", "rconf-length", "speed-v", "speed-vj",
+             "references", "max-points"]  # fmt: skip
+    for rule in dict.fromkeys(shown + sorted(by_rule)):
+        checks.append(_check_from_rule_group(rule, by_rule.get(rule, []), inform_rules.RULES.get(rule, rule)))
+
+    groups = [g for group in job.groups for g in group]
+    foreign = [g for g in groups if g != "RB1"]
+    n_robot_groups = sum(1 for group in job.groups if any(g.startswith("RB") for g in group))
+    if foreign or n_robot_groups != 1:
+        checks.append(
+            Check("control groups", False, -float(len(foreign) or 1), "groups",
+                  f"the job moves {', '.join(groups) or 'no named control group'}; this cell has one robot (RB1, the HP6) "
+                  "and no base axis or station", "///GROUP")
+        )  # fmt: skip
+    else:
+        checks.append(Check("control groups", True, math.nan, "", "the job moves RB1 only, the cell's HP6"))
+    robot_positions = [p for p in job.positions if p.kind in ("C", "P")]
+    tools = sorted({p.tool for p in robot_positions if p.tool is not None})
+    bad_tools = [t for t in tools if t != cell.tool.number]
+    checks.append(
+        Check("tool number", not bad_tools, -float(len(bad_tools)) if bad_tools else math.nan, "",
+              f"positions use TOOL {', '.join(map(str, tools)) or '(none)'}; the cell's glue gun is TOOL "
+              f"{cell.tool.number}")
+    )  # fmt: skip
+    users = sorted({p.user for p in robot_positions if p.user is not None})
+    bad_users = [u for u in users if u != cell.workpiece.user_frame]
+    if users:
+        checks.append(
+            Check("user frame", not bad_users, -float(len(bad_users)) if bad_users else math.nan, "",
+                  f"positions use USER {', '.join(map(str, users))}; the cell defines USER "
+                  f"{cell.workpiece.user_frame} on the glass")
+        )  # fmt: skip
+    verbatim = [ins.text for ins in job.instructions if getattr(ins, "op", "") == "verbatim"]
+    if verbatim:
+        kinds = sorted({t.split()[0] for t in verbatim if t.split()})
+        checks.append(
+            Check("instructions understood", False, -float(len(verbatim)), "instructions",
+                  f"{len(verbatim)} instruction(s) hp6glue does not model ({', '.join(kinds[:6])}): what they do "
+                  "in this cell cannot be checked; review them on the pendant")
+        )  # fmt: skip
+    else:
+        checks.append(
+            Check("instructions understood", True, math.nan, "", "every instruction is one hp6glue models")
+        )
+    postypes = sorted({p.postype for p in robot_positions})
+    if not robot_positions:
+        notes.append("the job has no robot positions: only its instructions and header could be checked")
+    if "PULSE" in postypes:
+        notes.append(
+            "PULSE positions: the HP6's pulse-per-degree ratios are not public and the cell gives none, so "
+            "joint angles (limits, reach, collision) of these positions are not checked"
+        )
+    return checks, notes
+
+
+def validate_job(
+    job_path: str | os.PathLike[str],
+    cell_path: str | os.PathLike[str] | None,
+    out_dir: Path | None = None,
+    progress: Progress | None = None,
+) -> Outcome:
+    """Parse an existing job (ours or anyone's), run every check against the cell, and report.
+
+    Raises
+    ------
+    InputError
+        The job or cell file is missing, unreadable or malformed (exit code 2).
+    """
+    from .cell import load_cell
+    from .inform import parse_job
+
+    path = require_file(job_path, "job file")
+    if cell_path is not None:
+        require_file(cell_path, "cell file")
+    progress = progress or Progress(["cell", "job", "checks"], enabled=False)
+    with progress.stage("cell"):
+        cell = load_cell(cell_path)
+    with progress.stage("job"):
+        job = parse_job(path)
+    with progress.stage("checks"):
+        checks, notes = job_fit_checks(job, cell)
+        checks.extend(_program_checks_for_job(job, cell, notes))
+    moves = sum(1 for ins in job.instructions if getattr(ins, "op", "") == "move")
+    facts = [
+        ("job", f"{path} (//NAME {job.name})"),
+        ("cell", str(cell.path or "bundled example cell")),
+        ("positions", f"{job.point_count} ({', '.join(f'{k} {n}' for k, n in zip(('C', 'BC', 'EC', 'P', 'BP', 'EX'), job.npos, strict=True) if n)})"),
+        ("moves", str(moves)),
+        ("groups", " / ".join("+".join(g) for g in job.groups)),
+    ]  # fmt: skip
+    data = ReportData(f"Validation of {job.name}", checks, facts, notes, plots=[], generated=_now())
+    outcome = Outcome(
+        data, job=path, facts={"command": "validate", "cell": str(cell.path) if cell.path else None}
+    )
+    if out_dir is not None:
+        write_outputs(outcome, out_dir)
+    return outcome
+
+
+def _program_checks_for_job(job: Any, cell: Any, notes: list[str]) -> list[Check]:
+    """Checks of the job's motion in the cell (reach, joint limits, collision) where the stages allow."""
+    checks: list[Check] = []
+    rectan = [p for p in job.positions if p.kind in ("C", "P") and not p.is_pulse]
+    if rectan:
+        notes.append(
+            f"{len(rectan)} RECTAN positions: reach, joint limits and clearance of each need the planner's "
+            "checks (hp6glue.plan)"
+        )
+    return checks
+
+
+def _now() -> str:
+    import datetime as _dt
+
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from typing import Any
 
@@ -37,9 +38,12 @@ def check_lines(outcome: Any, limit: int = 12) -> list[str]:
     out = []
     checks = outcome.report.sorted_checks()
     for c in checks[:limit]:
-        mark = "ok  " if c.passed else "FAIL"
-        where = f" at {c.where}" if c.where and not c.passed else ""
-        out.append(f"  {mark} {c.name:<28} margin {c.margin:+.3g} {c.unit}{where}")
+        margin = f"margin {c.margin:+.3g} {c.unit}".rstrip() if math.isfinite(c.margin) else ""
+        if c.passed:
+            out.append(f"  ok   {c.name:<26} {margin}".rstrip())
+        else:
+            where = f" at {c.where}" if c.where else ""
+            out.append(f"  FAIL {c.name:<26} {margin}{where}: {c.detail}")
     if len(checks) > limit:
         out.append(f"  ... {len(checks) - limit} more in the report")
     return out
