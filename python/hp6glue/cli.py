@@ -25,7 +25,7 @@ EXIT_BAD_INPUT = 2
 EXIT_TRANSFER_FAILED = 3
 
 # Subcommand modules under hp6glue.commands, in the order --help lists them.
-COMMAND_MODULES: tuple[str, ...] = ("validate", "job", "transfer")
+COMMAND_MODULES: tuple[str, ...] = ("validate", "view", "job", "transfer")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -367,3 +367,112 @@ def _now() -> str:
     import datetime as _dt
 
     return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
+# ---------------------------------------------------------------------------------------------- the cell
+#: A pose that shows the robot clear of the table: arm up, gun pointing down (rad).
+HOME_Q = np.radians([0.0, 0.0, 0.0, 0.0, -90.0, 0.0])
+ENV_COLORS = {"table": "#8b6f47", "fixture": "#5f6b78"}
+
+
+def _trimesh_to_scene(name: str, m: Any, color: str, opacity: float, T: np.ndarray) -> SceneMesh:
+    return SceneMesh(name, np.asarray(m.vertices), np.asarray(m.faces), color, opacity, T)
+
+
+def cell_meshes(cell: Any, glass_mesh: str | os.PathLike[str] | None = None) -> list[SceneMesh]:
+    """The static cell for the 3D view: environment objects (table, fixture, ...) and the glass, in the world."""
+    import trimesh
+
+    out = []
+    for obj in cell.environment:
+        color = ENV_COLORS.get(obj.name, "#7d8a96")
+        if obj.kind == "box":
+            m = trimesh.creation.box(extents=np.asarray(obj.size, dtype=float))
+        elif obj.kind == "cylinder":
+            m = trimesh.creation.cylinder(radius=obj.size[0], height=obj.size[1], sections=32)
+        elif obj.kind == "sphere":
+            m = trimesh.creation.icosphere(radius=obj.size[0], subdivisions=2)
+        else:
+            m = trimesh.load(obj.mesh, force="mesh")
+            m.apply_scale(obj.mesh_unit_m)
+        out.append(_trimesh_to_scene(obj.name, m, color, 1.0, obj.T_world_object))
+    mesh_path = glass_mesh or cell.workpiece.mesh
+    if mesh_path is not None:
+        m = trimesh.load(mesh_path, force="mesh")
+        m.apply_scale(cell.workpiece.mesh_unit_m)
+        out.append(_trimesh_to_scene("glass", m, "#7fb2d9", 0.55, cell.workpiece.T_world_work))
+    return out
+
+
+def tool_mesh(cell: Any) -> SceneMesh | None:
+    """The glue gun for the 3D view, in the flange frame (the cell's mesh, else the bundled gun)."""
+    import trimesh
+
+    if cell.tool.mesh is not None:
+        m = trimesh.load(cell.tool.mesh, force="mesh")
+        m.apply_scale(cell.tool.mesh_unit_m)
+        return _trimesh_to_scene("glue gun", m, TOOL_COLOR, 1.0, np.eye(4))
+    from .collision import Tool
+
+    gun = Tool.glue_gun()
+    parts = [trimesh.load(p, force="mesh") for p in (gun.body_mesh, gun.nozzle_mesh)]
+    m = trimesh.util.concatenate(parts)
+    m.apply_scale(gun.scale)
+    return _trimesh_to_scene("glue gun", m, TOOL_COLOR, 1.0, gun.T_flange_tool)
+
+
+def load_robot(cell: Any) -> Any:
+    """The cell's robot (the bundled HP6 or a URDF), with the cell's joint limit overrides."""
+    from .robot import Robot
+
+    robot = Robot.hp6() if cell.robot.model == "motoman_hp6" else Robot.from_urdf(cell.robot.urdf)
+    lim = cell.limits
+    if lim.joint_min is not None or lim.joint_max is not None or lim.joint_speed is not None:
+        robot.set_limits(lim.joint_min, lim.joint_max, lim.joint_speed)
+    return robot
+
+
+def cell_scene(
+    cell: Any,
+    q: np.ndarray | None = None,
+    labels: Sequence[str] | None = None,
+    beads_work: Sequence[np.ndarray] = (),
+    waypoints_work: np.ndarray | None = None,
+    robot: Any = None,
+    glass_mesh: str | os.PathLike[str] | None = None,
+) -> Scene:
+    """The cell's 3D view: robot at joint solutions ``q`` (K, 6) rad (default: a home pose), glass,
+    environment, bead paths and waypoint tool frames (given in the work frame W)."""
+    robot = robot or load_robot(cell)
+    q = HOME_Q[None] if q is None or len(q) == 0 else np.asarray(q, dtype=float)
+    T_FW = cell.workpiece.T_world_work
+    beads = [(T_FW[:3, :3] @ np.asarray(b, dtype=float).T).T + T_FW[:3, 3] for b in beads_work]
+    wps = None if waypoints_work is None else T_FW @ np.asarray(waypoints_work, dtype=float)
+    return robot_scene(
+        robot, q, cell.robot.T_world_base, cell.tool.T_flange_tcp, tool_mesh(cell), labels,
+        cell_meshes(cell, glass_mesh), beads, wps,
+    )  # fmt: skip
+
+
+def view_cell(
+    cell_path: str | os.PathLike[str] | None, out: Path, *, dxf: str | None = None, mesh: str | None = None
+) -> Path:
+    """Write the 3D view of a cell (robot at home, glass, bead path from the cell's CAD) to ``out``."""
+    from .cad import read_bead_path
+    from .cell import load_cell
+    from .report import write_report
+
+    if cell_path is not None:
+        require_file(cell_path, "cell file")
+    cell = load_cell(cell_path)
+    dxf = dxf or cell.workpiece.dxf
+    mesh = mesh or cell.workpiece.mesh
+    beads = []
+    notes = []
+    if dxf is not None or mesh is not None:
+        paths = read_bead_path(dxf=dxf, mesh=mesh, layer=cell.workpiece.bead_layer)
+        beads = [p.points for p in paths]
+    else:
+        notes.append("the cell names no DXF or glass mesh: no bead path shown")
+    scene = cell_scene(cell, labels=["home"], beads_work=beads, glass_mesh=mesh)
+    return write_report(ReportData(f"Cell {cell.name}", notes=notes, scene=scene), out, view_only=True)

@@ -1,0 +1,61 @@
+"""``hp6glue view``: write (and optionally open) the 3D view of a cell, or of a demo/run output folder."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import webbrowser
+from pathlib import Path
+
+from ..errors import InputError
+from ._common import EXAMPLES_FORMAT
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "view",
+        help="write or open the 3D view (cell, robot, glass, bead path)",
+        description="Write the self-contained 3D view of a cell: the robot, the glass on its fixture, the "
+        "table and the bead path. Given the output folder of 'hp6glue demo' or 'hp6glue run', open its "
+        "view, where the robot is posed along the program with a slider. Works offline.",
+        epilog="examples:\n  hp6glue view                      # the bundled example cell -> ./view.html\n"
+        "  hp6glue view --cell my_cell.toml --out cell.html --open\n"
+        "  hp6glue view demo-out --open      # the program of a demo run",
+        formatter_class=EXAMPLES_FORMAT,
+    )
+    p.add_argument(
+        "run_dir", nargs="?", metavar="DIR", type=Path, help="output folder of demo/run (its view.html)"
+    )
+    p.add_argument("--cell", metavar="CELL.toml", help="the cell (default: the bundled example cell)")
+    p.add_argument("--dxf", help="bead drawing (default: the cell's)")
+    p.add_argument("--mesh", help="glass mesh (default: the cell's)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("view.html"),
+        metavar="FILE",
+        help="where to write (default ./view.html)",
+    )
+    p.add_argument("--open", action="store_true", help="open the page in the web browser")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ..pipeline import view_cell
+
+    if args.run_dir is not None:
+        path = args.run_dir / "view.html"
+        if not args.run_dir.is_dir():
+            raise InputError("not a folder written by 'hp6glue demo' or 'hp6glue run'", path=args.run_dir)
+        if not path.is_file():
+            raise InputError(
+                "has no view.html: run 'hp6glue demo --out DIR' or 'hp6glue run' first", path=args.run_dir
+            )
+    else:
+        path = view_cell(args.cell, args.out, dxf=args.dxf, mesh=args.mesh)
+    if not args.quiet:
+        print(f"3D view: {path.resolve()}")
+    if args.open:
+        if not webbrowser.open(path.resolve().as_uri()):
+            print("hp6glue view: no web browser found; open the file above by hand", file=sys.stderr)
+    return 0
