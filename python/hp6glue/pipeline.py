@@ -476,3 +476,321 @@ def view_cell(
         notes.append("the cell names no DXF or glass mesh: no bead path shown")
     scene = cell_scene(cell, labels=["home"], beads_work=beads, glass_mesh=mesh)
     return write_report(ReportData(f"Cell {cell.name}", notes=notes, scene=scene), out, view_only=True)
+
+
+# ---------------------------------------------------------------------------------------------- run
+RUN_STAGES = ("cell", "recording", "CAD path", "skill transfer", "planning", "job", "report")
+
+
+def _aggregate_checks(checks: Sequence[Any]) -> list[Check]:
+    """One report check per check name: its worst instance (smallest margin), with pass counts."""
+    out: list[Check] = []
+    for name in dict.fromkeys(c.name for c in checks):
+        cs = [c for c in checks if c.name == name]
+        bad = [c for c in cs if not c.passed]
+        worst = min(bad or cs, key=lambda c: c.margin if math.isfinite(c.margin) else -math.inf)
+        count = f"{len(cs) - len(bad)}/{len(cs)} passed" if len(cs) > 1 else ""
+        detail = "; ".join(x for x in (count, worst.detail) if x)
+        out.append(Check(name, not bad, float(worst.margin), worst.unit, detail, worst.where))
+    return out
+
+
+def _waypoint_of(where: str) -> float:
+    import re
+
+    m = re.search(r"(?:waypoint|segment) (\d+)", where)
+    return float(m.group(1)) if m else math.nan
+
+
+def _check_series(checks: Sequence[Any], names: Sequence[str]) -> tuple[np.ndarray, np.ndarray] | None:
+    pts = [(_waypoint_of(c.where), c.margin) for c in checks if c.name in names and math.isfinite(c.margin)]
+    pts = [(x, m) for x, m in pts if math.isfinite(x)]
+    if not pts:
+        return None
+    a = np.asarray(sorted(pts), dtype=float)
+    return a[:, 0], a[:, 1]
+
+
+def _demonstration_angles(demo: Any, tp: Any, cell: Any) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Raw demonstrated work/travel angles per bead, per sample, at the sample's arclength (for the plot)."""
+    from scipy.spatial.transform import Rotation
+
+    from . import skill
+
+    t = np.asarray(demo.t, dtype=float)
+    p_src = np.asarray(demo.position, dtype=float)
+    R_src = Rotation.from_quat(np.asarray(demo.quaternion)[:, [1, 2, 3, 0]]).as_matrix()
+    T_MT = cell.tracker.T_marker_tip
+    if T_MT is not None:
+        p_src = p_src + R_src @ T_MT[:3, 3]
+        R_src = R_src @ T_MT[:3, :3]
+    reg = tp.registration
+    p_work = reg.tip_in_work(p_src)
+    R_work = reg.T_work_source[:3, :3] @ R_src
+    out = []
+    dense = [dp for dp, _prof, _T in tp.profiles]
+    paths = [dp.reversed() if info.reversed else dp for dp, info in zip(dense, tp.beads, strict=True)]
+    for a in skill.associate(t, p_work, paths, min_speed=cell.process.min_bead_speed):
+        dp = next(d for d, info in zip(dense, tp.beads, strict=True) if info.bead == a.bead)
+        _, tt, nn = dp.at(a.s)
+        R_P_T = np.swapaxes(skill.path_frames(tt, nn), 1, 2) @ R_work[a.sample_index]
+        work, travel, _spin = skill.matrix_to_angles(R_P_T)
+        out.append((a.s, work, travel))
+    return out
+
+
+def build_report(
+    title: str,
+    cell: Any,
+    demo: Any,
+    beads: Sequence[Any],
+    tp: Any,
+    program: Any,
+    fidelity: Any,
+    facts: list,
+    notes: list[str],
+    robot: Any,
+) -> ReportData:
+    """Translate the stages' outputs into the report's plain data."""
+    from .report import angle_plots, clearance_plot, joint_plots, singularity_plot, speed_plot
+    from .report.model import Curve, Limit, Plot
+
+    checks = _aggregate_checks(program.checks)
+    raw = {}
+    try:
+        raw_list = _demonstration_angles(demo, tp, cell)
+    except Exception as exc:  # the plot is informative only; say why it is missing
+        notes.append(f"raw demonstration angles not plotted: {exc}")
+        raw_list = []
+    if raw_list:
+        raw = {
+            "demonstration (raw)": tuple(np.concatenate([r[i] for r in raw_list]) for i in range(3)),
+        }
+    smooth = [(prof.s, prof.work, prof.travel, prof.speed) for _dp, prof, _T in tp.profiles]
+    on_bead = np.array([k == "bead" for k in program.kind])
+    s_prog = np.asarray(program.s, dtype=float)
+    prog_angles = np.asarray(tp.angles, dtype=float)
+    series = {
+        **raw,
+        "smoothed": tuple(np.concatenate([x[i] for x in smooth]) for i in range(3)) if smooth else None,
+        "program": (s_prog[on_bead], prog_angles[on_bead, 0], prog_angles[on_bead, 1])
+        if on_bead.any()
+        else None,
+    }
+    plots = angle_plots(series)
+    # Program speed: each MOVL's speed holds from its start waypoint to its end (a step profile).
+    sp = np.asarray(program.speed, dtype=float)
+    idx = np.flatnonzero(on_bead)
+    step_s = np.repeat(s_prog[idx], 2)[1:-1] if len(idx) > 1 else s_prog[idx]
+    step_v = np.repeat(sp[idx[1:]], 2) if len(idx) > 1 else sp[idx]
+    plots.append(
+        speed_plot(
+            {
+                "smoothed": (np.concatenate([x[0] for x in smooth]), np.concatenate([x[3] for x in smooth])) if smooth else None,
+                "program": (step_s, step_v) if len(idx) > 1 else None,
+            },
+            v_max=cell.limits.max_tcp_speed,
+        )
+    )  # fmt: skip
+    lim = robot.limits
+    x_wp = np.arange(len(program.q), dtype=float)
+    plots += joint_plots(x_wp, program.q, lim.lower, lim.upper, x_label="waypoint")
+    clr = _check_series(program.checks, ("clearance", "collision"))
+    plots.append(
+        clearance_plot(None, None, None)
+        if clr is None
+        else Plot("Clearance margin along the program", "waypoint", "margin beyond the required clearance [mm]",
+                  [Curve("clearance margin", clr[0], clr[1] * 1e-3)], [Limit("required", 0.0, "lower")], y_scale=1e3)
+    )  # fmt: skip
+    B = np.degrees(np.abs(np.asarray(program.q, dtype=float)[:, 4])) if len(program.q) else None
+    plots.append(
+        singularity_plot(
+            x_wp, B, math.degrees(cell.limits.singularity_margin), "|B| wrist angle [deg]", "waypoint", 1.0
+        )
+    )
+    finite = np.isfinite(program.q).all(axis=1)
+    labels = [tp.where(i) for i in range(len(program.q))]
+    scene = cell_scene(
+        cell, np.asarray(program.q)[finite], [lab for lab, ok in zip(labels, finite, strict=True) if ok],
+        [b.points for b in beads], np.asarray(program.T_work_tcp)[finite], robot=robot,
+    )  # fmt: skip
+    notes = notes + list(tp.notes) + list(program.changes)
+    return ReportData(title, checks, facts, notes, plots, scene, _now())
+
+
+def run_pipeline(
+    recording: str | os.PathLike[str],
+    cell_path: str | os.PathLike[str] | None,
+    out_dir: Path,
+    *,
+    dxf: str | os.PathLike[str] | None = None,
+    mesh: str | os.PathLike[str] | None = None,
+    calibration: str | os.PathLike[str] | None = None,
+    ground_truth: str | os.PathLike[str] | None = None,
+    sensor: int | None = None,
+    force: bool = False,
+    progress: Progress | None = None,
+    title: str | None = None,
+    extra_facts: Sequence[tuple[str, str]] = (),
+) -> Outcome:
+    """The whole pipeline on a user's data: recording + CAD + cell -> job, report.html, summary.json.
+
+    The job is written only when every check passes (or ``force``: then its comments list the failures).
+    """
+    import dataclasses
+
+    from . import plan, skill
+    from .cad import read_bead_path
+    from .calibrate import Calibration
+    from .capture import read_recording
+    from .cell import load_cell
+
+    rec = require_file(recording, "recording")
+    for p, what in (
+        (cell_path, "cell file"),
+        (dxf, "DXF"),
+        (mesh, "glass mesh"),
+        (calibration, "calibration"),
+    ):
+        require_file(p, what)
+    progress = progress or Progress(RUN_STAGES, enabled=False)
+    notes: list[str] = []
+    with progress.stage("cell"):
+        cell = load_cell(cell_path)
+        robot = plan.robot_for_cell(cell)
+        cal = Calibration.load(calibration) if calibration is not None else None
+        T_work_source = None
+        if cal is not None:
+            if cal.T_marker_tip is not None:
+                cell = cell.replace(tracker=dataclasses.replace(cell.tracker, T_marker_tip=cal.T_marker_tip))
+            T_work_source = cal.T_work_source
+    with progress.stage("recording"):
+        demos = read_recording(rec)
+        if sensor is not None:
+            demos = [d for d in demos if d.sensor == sensor]
+            if not demos:
+                raise InputError(f"no sensor {sensor} in the recording", path=rec, field="--sensor")
+        # The gun's sensor is the one that travels (a second sensor, if any, is a static reference).
+        demo = max(demos, key=lambda d: float(np.nansum(np.linalg.norm(np.diff(d.position, axis=0), axis=1))))
+        if len(demos) > 1:
+            notes.append(f"sensor {demo.sensor} used (it moved the most of {len(demos)} sensors)")
+        notes += [
+            f"recording: {i.message} ({i.action})" for i in demo.issues if i.sensor in (None, demo.sensor)
+        ]
+        if demo.units_method != "declared":
+            notes.append(f"recording units {demo.units}: {demo.units_reason}")
+    with progress.stage("CAD path"):
+        dxf = dxf or cell.workpiece.dxf
+        mesh = mesh or cell.workpiece.mesh
+        beads = read_bead_path(
+            dxf=dxf, mesh=mesh, layer=cell.workpiece.bead_layer, mesh_units=cell.workpiece.mesh_unit_m
+        )
+    with progress.stage("skill transfer"):
+        tp = skill.transfer_skill(demo, beads, cell, T_work_source)
+    with progress.stage("planning"):
+        program = plan.plan_program(tp, cell, robot=robot)
+    fidelity = None
+    if ground_truth is not None:
+        from scipy.spatial.transform import Rotation
+
+        from .capture.simulate import load_ground_truth
+
+        gt = load_ground_truth(ground_truth)
+        R_true = Rotation.from_quat(np.asarray(gt.gun_quaternion)[:, [1, 2, 3, 0]]).as_matrix()
+        f = plan.score_fidelity(program, gt.tip_position, R_true, gt.tcp_speed, gt.bead_on,
+                                T_work_source_true=np.linalg.inv(gt.T_source_work), robot=robot)  # fmt: skip
+        fidelity = Fidelity(f.position_max_mm, f.orientation_rms_deg, f.orientation_max_deg, f.speed_rms_pct)
+    job_path = None
+    with progress.stage("job"):
+        name = cell.controller.job_name
+        if program.passed or force:
+            job_path = plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
+            if not program.passed:
+                notes.append(f"the job was written although {len(program.failures)} checks failed (--force)")
+        else:
+            notes.append("no job written: the program fails checks (see above); --force writes it anyway")
+    facts = [
+        ("recording", f"{rec} ({demo.format}, sensor {demo.sensor}, {len(demo.t)} samples at {demo.rate_hz:g} Hz)"),
+        ("cell", str(cell.path or "bundled example cell")),
+        ("beads", ", ".join(f"{b.length * 1e3:.0f} mm" + (" closed" if b.closed else "") for b in beads)),
+        ("waypoints", str(len(program))),
+        ("registration", f"{tp.registration.method}, lateral residual {tp.registration.residual_xy_rms * 1e3:.2f} mm RMS"),
+        ("job", str(job_path) if job_path else "not written"),
+        *extra_facts,
+    ]  # fmt: skip
+    if fidelity is not None:
+        facts.append(("fidelity (vs ground truth)",
+                      f"position max {fidelity.position_max_mm:.3f} mm, orientation RMS {fidelity.orientation_rms_deg:.2f} deg "
+                      f"/ max {fidelity.orientation_max_deg:.2f} deg, speed RMS {fidelity.speed_rms_pct:.2f} %"))  # fmt: skip
+    with progress.stage("report"):
+        data = build_report(title or f"Gluing job {cell.controller.job_name}", cell, demo, beads, tp, program,
+                            fidelity, facts, notes, robot)  # fmt: skip
+        outcome = Outcome(data, job=job_path, fidelity=fidelity,
+                          facts={"command": "run", "waypoints": len(program), "timings_s": program.timings})  # fmt: skip
+        write_outputs(outcome, out_dir)
+        from .report import write_report
+
+        write_report(data, out_dir / "view.html", view_only=True)
+    return outcome
+
+
+# ---------------------------------------------------------------------------------------------- demo
+#: Where the demo's tracker source really stands, relative to the cell's nominal source pose: a few cm
+#: and degrees off, as on a real bench, so the automatic registration has something to find.
+DEMO_SOURCE_ERROR = ((0.02, -0.015, 0.01), (0.0, 0.0, 3.0))  # m, deg (rx, ry, rz)
+
+
+def prepare_demo_inputs(in_dir: Path, seed: int = 1) -> dict[str, Path]:
+    """Simulate the bundled example's inputs into ``in_dir``: a pivot-calibration recording and its
+    calibration, and a worker's LIBERTY recording on the example window (with the ground truth).
+
+    Returns the files: ``pivot``, ``calibration``, ``recording``, ``truth``.
+    """
+    from .cad import read_bead_path
+    from .calibrate import Calibration, pivot_calibration
+    from .capture import read_recording
+    from .capture.simulate import default_T_marker_tip, simulate_demonstration, simulate_pivot
+    from .capture.writers import write_binary
+    from .cell import load_cell, pose_matrix
+
+    cell = load_cell(None)
+    in_dir.mkdir(parents=True, exist_ok=True)
+    # 1. Pivot calibration of the gun's tracker sensor, as a worker does before demonstrating.
+    T_MT = default_T_marker_tip()
+    pivot_file = in_dir / "pivot.bin"
+    write_binary(pivot_file, simulate_pivot(T_MT, seed=seed))
+    pivot_demo = read_recording(pivot_file)[0]
+    res = pivot_calibration(pivot_demo.transforms()[pivot_demo.valid])
+    cal = Calibration(T_marker_tip=res.T_marker_tip(), pivot={"sensor": pivot_demo.sensor, **res.to_dict()})
+    cal_file = in_dir / "calibration.json"
+    cal.save(cal_file)
+    # 2. The worker's demonstration on the example window, recorded by the tracker (binary stream).
+    beads = read_bead_path(dxf=cell.workpiece.dxf, mesh=cell.workpiece.mesh, layer=cell.workpiece.bead_layer,
+                           mesh_units=cell.workpiece.mesh_unit_m)  # fmt: skip
+    bead = beads[0]
+    (dx, dy, dz), rpy = DEMO_SOURCE_ERROR
+    T_FS = cell.tracker.T_world_source @ pose_matrix([dx, dy, dz], np.radians(rpy))
+    T_SW = np.linalg.inv(T_FS) @ cell.workpiece.T_world_work
+    sim = simulate_demonstration(bead.points, bead.normals, closed=bead.closed, seed=seed, T_source_work=T_SW,
+                                 T_marker_tip=T_MT)  # fmt: skip
+    files = sim.write(in_dir, formats=("bin",), stem="demonstration")
+    return {
+        "pivot": pivot_file,
+        "calibration": cal_file,
+        "recording": files["bin"],
+        "truth": files["truth_json"],
+    }
+
+
+def run_demo(out_dir: Path, progress: Progress | None = None, seed: int = 1) -> Outcome:
+    """``hp6glue demo``: the whole pipeline on the bundled example (simulated inputs in ``out_dir/input``)."""
+    inputs = prepare_demo_inputs(out_dir / "input", seed=seed)
+    outcome = run_pipeline(
+        inputs["recording"], None, out_dir, calibration=inputs["calibration"], ground_truth=inputs["truth"],
+        progress=progress, title="hp6glue demo: the example rear side window",
+        extra_facts=[("inputs", f"simulated pivot calibration and demonstration in {out_dir / 'input'} (seed {seed})")],
+    )  # fmt: skip
+    outcome.facts["command"] = "demo"
+    outcome.facts["inputs"] = {k: str(v) for k, v in inputs.items()}
+    write_outputs(outcome, out_dir)
+    return outcome

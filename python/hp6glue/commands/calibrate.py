@@ -23,20 +23,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(or _m), optionally a first 'name' column; one touched point per row.",
     )
     sub = p.add_subparsers(dest="calibration", metavar="KIND", required=True)
-    pv = sub.add_parser("pivot", help="tip offset from a pivoting recording",
-                        description="Tip offset in the marker frame from a recording of the gun pivoting about "
-                        "its tip (least squares with RANSAC).")
+    pv = sub.add_parser(
+        "pivot",
+        help="tip offset from a pivoting recording",
+        description="Tip offset in the marker frame from a recording of the gun pivoting about "
+        "its tip (least squares with RANSAC).",
+    )
     pv.add_argument("recording")
     pv.add_argument("--sensor", type=int, help="station on the gun (default: the one that rotates most)")
     pv.add_argument("--threshold-mm", type=float, default=5.0, help="RANSAC inlier distance (default 5)")
-    pv.add_argument("--min-rotation-deg", type=float, default=15.0,
-                    help="rotation needed about two axes (default 15)")
+    pv.add_argument(
+        "--min-rotation-deg", type=float, default=15.0, help="rotation needed about two axes (default 15)"
+    )
     pv.add_argument("--units", choices=["in", "cm", "mm", "m"], help="position unit of the file")
     pv.add_argument("--out", type=Path, help="calibration JSON to write/update")
     pv.add_argument("--json", action="store_true", help="print the result as JSON")
     pv.set_defaults(func=run_pivot)
-    rg = sub.add_parser("register", help="T_work_source from touched points",
-                        description="T_work_source from >= 3 touched points and their CAD coordinates (SVD).")
+    rg = sub.add_parser(
+        "register",
+        help="T_work_source from touched points",
+        description="T_work_source from >= 3 touched points and their CAD coordinates (SVD).",
+    )
     rg.add_argument("points", type=Path)
     rg.add_argument("--out", type=Path, help="calibration JSON to write/update")
     rg.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -67,12 +74,16 @@ def run_pivot(args: argparse.Namespace) -> int:
     if args.sensor is not None:
         demos = [d for d in demos if d.sensor == args.sensor]
         if not demos:
-            raise InputError(f"no sensor {args.sensor} in the recording", path=args.recording, field="--sensor")
+            raise InputError(
+                f"no sensor {args.sensor} in the recording", path=args.recording, field="--sensor"
+            )
     demo = max(demos, key=lambda d: float(frames.quat_angle(d.quaternion[0], d.quaternion).max()))
     ok = demo.valid
     T = demo.transforms()[ok]
     try:
-        res = pivot_calibration(T, threshold=args.threshold_mm * 1e-3, min_rotation=np.radians(args.min_rotation_deg))
+        res = pivot_calibration(
+            T, threshold=args.threshold_mm * 1e-3, min_rotation=np.radians(args.min_rotation_deg)
+        )
     except InputError as exc:
         raise InputError(exc.message, path=args.recording) from None
     d = {"sensor": demo.sensor, **res.to_dict()}
@@ -84,8 +95,10 @@ def run_pivot(args: argparse.Namespace) -> int:
         tip = " ".join(f"{v * 1e3:.2f}" for v in res.tip_in_marker)
         piv = " ".join(f"{v * 1e3:.2f}" for v in res.pivot_in_source)
         print(f"sensor {demo.sensor}: tip in marker frame [{tip}] mm, pivot in source frame [{piv}] mm")
-        print(f"RMS residual {res.rms * 1e3:.2f} mm over {int(res.inliers.sum())}/{res.inliers.size} inlier samples; "
-              f"rotation range {res.rotation_deg[0]:.0f}/{res.rotation_deg[1]:.0f}/{res.rotation_deg[2]:.0f} deg")
+        print(
+            f"RMS residual {res.rms * 1e3:.2f} mm over {int(res.inliers.sum())}/{res.inliers.size} inlier samples; "
+            f"rotation range {res.rotation_deg[0]:.0f}/{res.rotation_deg[1]:.0f}/{res.rotation_deg[2]:.0f} deg"
+        )
     return 0
 
 
@@ -96,7 +109,11 @@ def read_points(path: Path):
     from ..errors import InputError
 
     try:
-        lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
+        lines = [
+            ln
+            for ln in path.read_text(encoding="utf-8").splitlines()
+            if ln.strip() and not ln.startswith("#")
+        ]
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read points: {exc}", path=path) from None
     if not lines:

@@ -20,7 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("recording", help="recording file")
     p.add_argument("--json", action="store_true", help="print the facts as JSON (SI units)")
-    p.add_argument("--units", choices=["in", "cm", "mm", "m"], help="position unit of the file (default: inferred)")
+    p.add_argument(
+        "--units", choices=["in", "cm", "mm", "m"], help="position unit of the file (default: inferred)"
+    )
     p.add_argument("--rate", type=float, metavar="HZ", help="tracker rate (default: recovered from the file)")
     p.add_argument("--format", choices=["binary", "ascii", "csv"], help="file format (default: detected)")
     p.add_argument("--output-list", metavar="CODES", help="LIBERTY output list, e.g. 2,7,8,0 (binary/ASCII)")
@@ -41,10 +43,13 @@ def read_options(args: argparse.Namespace) -> dict:
         opts["format"] = args.format
     if getattr(args, "output_list", None):
         try:
-            opts["output_list"] = tuple(int(c) for c in args.output_list.replace("O*", "").split(",") if c.strip())
+            opts["output_list"] = tuple(
+                int(c) for c in args.output_list.replace("O*", "").split(",") if c.strip()
+            )
         except ValueError:
-            raise InputError(f"bad output list {args.output_list!r} (comma-separated item codes)",
-                             field="--output-list") from None
+            raise InputError(
+                f"bad output list {args.output_list!r} (comma-separated item codes)", field="--output-list"
+            ) from None
     return opts
 
 

@@ -1,0 +1,71 @@
+"""``hp6glue run``: the whole pipeline on your own recording, CAD and cell."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ._common import EXAMPLES_FORMAT, add_output_options, check_lines, finish, progress_enabled
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="recording + CAD + cell -> validated job, report and summary",
+        description="Turn one demonstration (a LIBERTY recording) and the window's CAD into a validated INFORM job "
+        "for the cell's robot. Writes DIR/<JOB>.JBI (only when every check passes, unless --force), "
+        "DIR/report.html, DIR/view.html and DIR/summary.json. Exit code 0: every check passed; 1: a check failed; "
+        "2: bad input.",
+        epilog="examples:\n  hp6glue run --recording demo.bin --cell cell.toml --out out/\n"
+        "  hp6glue run --recording demo.csv --cell cell.toml --dxf window.dxf --mesh glass.stl "
+        "--calibration calib.json --out out/ --json",
+        formatter_class=EXAMPLES_FORMAT,
+    )
+    p.add_argument("--recording", required=True, metavar="R", help="LIBERTY recording (binary, ASCII or CSV)")
+    p.add_argument("--cell", required=True, metavar="CELL.toml", help="the cell configuration")
+    p.add_argument("--dxf", metavar="D", help="bead drawing (default: the cell's workpiece.dxf)")
+    p.add_argument("--mesh", metavar="M", help="glass mesh (default: the cell's workpiece.mesh)")
+    p.add_argument(
+        "--calibration",
+        metavar="C",
+        help="calibration JSON from 'hp6glue calibrate' (tip offset, registration)",
+    )
+    p.add_argument("--sensor", type=int, help="tracker sensor of the gun (default: the one that moves most)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--force", action="store_true", help="write the job even when checks fail (its comments list them)"
+    )
+    add_output_options(p)
+    p.set_defaults(func=_run)
+
+
+def print_outcome(args: argparse.Namespace, outcome) -> int:
+    failed = [c for c in outcome.checks if not c.passed]
+    head = "every check passed" if outcome.ok else f"{len(failed)} of {len(outcome.checks)} checks FAILED"
+    lines = [f"program: {head}", *check_lines(outcome)]
+    if outcome.fidelity is not None:
+        f = outcome.fidelity
+        lines.append(
+            f"fidelity vs ground truth: position max {f.position_max_mm:.3f} mm, orientation RMS "
+            f"{f.orientation_rms_deg:.2f} deg (max {f.orientation_max_deg:.2f}), speed RMS {f.speed_rms_pct:.2f} %"
+        )
+    lines += [
+        f"job:     {outcome.job if outcome.job else 'not written (checks failed; --force writes it)'}",
+        f"report:  {outcome.report_path}",
+        f"summary: {outcome.summary_path}",
+    ]
+    return finish(args, outcome, lines)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ..pipeline import RUN_STAGES, Progress, run_pipeline
+
+    progress = Progress(RUN_STAGES, enabled=progress_enabled(args))
+    try:
+        outcome = run_pipeline(
+            args.recording, args.cell, args.out, dxf=args.dxf, mesh=args.mesh, calibration=args.calibration,
+            sensor=args.sensor, force=args.force, progress=progress,
+        )  # fmt: skip
+    finally:
+        progress.close()
+    return print_outcome(args, outcome)
