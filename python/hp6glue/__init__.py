@@ -29,6 +29,7 @@ __all__ = [
     "UnreachableError",
     "ValidationError",
     "Robot",
+    "Scene",
 ]
 
 # Public names provided by submodules, resolved lazily (PEP 562).
@@ -36,6 +37,7 @@ _LAZY = {
     "Robot": ("hp6glue.robot", "Robot"),
     "read_recording": ("hp6glue.capture", "read_recording"),
     "Demonstration": ("hp6glue.capture", "Demonstration"),
+    "Scene": ("hp6glue.collision", "Scene"),
 }
 
 
