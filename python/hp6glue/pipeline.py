@@ -511,8 +511,14 @@ def _check_series(checks: Sequence[Any], names: Sequence[str]) -> tuple[np.ndarr
     return a[:, 0], a[:, 1]
 
 
-def _demonstration_angles(demo: Any, tp: Any, cell: Any) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Raw demonstrated work/travel angles per bead, per sample, at the sample's arclength (for the plot)."""
+def demonstration_angles(demo: Any, tp: Any, cell: Any) -> list[tuple[np.ndarray, ...]]:
+    """Raw demonstrated work/travel angles (rad) per bead, per sample, at the sample's arclength (m), for
+    the report: composes the skill stage's registration, association and path-frame conventions.
+
+    Returns
+    -------
+    list of (s (n,), work (n,), travel (n,), sample_index (n,)), one per demonstrated bead.
+    """
     from scipy.spatial.transform import Rotation
 
     from . import skill
@@ -535,7 +541,7 @@ def _demonstration_angles(demo: Any, tp: Any, cell: Any) -> list[tuple[np.ndarra
         _, tt, nn = dp.at(a.s)
         R_P_T = np.swapaxes(skill.path_frames(tt, nn), 1, 2) @ R_work[a.sample_index]
         work, travel, _spin = skill.matrix_to_angles(R_P_T)
-        out.append((a.s, work, travel))
+        out.append((a.s, work, travel, a.sample_index))
     return out
 
 
@@ -558,7 +564,7 @@ def build_report(
     checks = _aggregate_checks(program.checks)
     raw = {}
     try:
-        raw_list = _demonstration_angles(demo, tp, cell)
+        raw_list = demonstration_angles(demo, tp, cell)
     except Exception as exc:  # the plot is informative only; say why it is missing
         notes.append(f"raw demonstration angles not plotted: {exc}")
         raw_list = []
@@ -761,7 +767,13 @@ def prepare_demo_inputs(in_dir: Path, seed: int = 1) -> dict[str, Path]:
     write_binary(pivot_file, simulate_pivot(T_MT, seed=seed))
     pivot_demo = read_recording(pivot_file)[0]
     res = pivot_calibration(pivot_demo.transforms()[pivot_demo.valid])
-    cal = Calibration(T_marker_tip=res.T_marker_tip(), pivot={"sensor": pivot_demo.sensor, **res.to_dict()})
+    # Pivoting finds the tip offset but cannot see the sensor's rotation on the gun: that comes from the
+    # sensor bracket's drawing (a design value of the gun, like the TCP's rotation on the flange).
+    cal = Calibration(
+        T_marker_tip=res.T_marker_tip(R_marker_tip=T_MT[:3, :3]),
+        pivot={"sensor": pivot_demo.sensor, **res.to_dict()},
+        notes=["tip offset from pivot calibration; sensor rotation on the gun from the bracket's drawing"],
+    )
     cal_file = in_dir / "calibration.json"
     cal.save(cal_file)
     # 2. The worker's demonstration on the example window, recorded by the tracker (binary stream).

@@ -1,0 +1,75 @@
+"""The pipeline's translation of stage outputs into report data, against the simulator's ground truth."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="module")
+def demo_inputs(tmp_path_factory):
+    from hp6glue.pipeline import prepare_demo_inputs
+
+    return prepare_demo_inputs(tmp_path_factory.mktemp("demo") / "input", seed=3)
+
+
+def test_demo_inputs_are_a_faithful_calibration_and_recording(demo_inputs):
+    from hp6glue.calibrate import Calibration
+    from hp6glue.capture import read_recording
+    from hp6glue.capture.simulate import default_T_marker_tip, load_ground_truth
+
+    cal = Calibration.load(demo_inputs["calibration"])
+    # pivot calibration recovers the simulated tip offset (0.5 deg orientation noise) to well under 1 mm
+    err = np.linalg.norm(cal.T_marker_tip[:3, 3] - default_T_marker_tip()[:3, 3])
+    assert err < 1e-3
+    demos = read_recording(demo_inputs["recording"])
+    gt = load_ground_truth(demo_inputs["truth"])
+    assert len(demos) == 1 and demos[0].rate_hz == gt.rate_hz == 240.0
+
+
+def test_raw_demonstration_angles_match_the_ground_truth(demo_inputs):
+    """The report's 'demonstration (raw)' series: per-sample work/travel angles from the recording, through
+    the registration and the path frames, agree with the simulator's true angles (tracker noise only)."""
+    from hp6glue import skill
+    from hp6glue.cad import read_bead_path
+    from hp6glue.calibrate import Calibration
+    from hp6glue.capture import read_recording
+    from hp6glue.capture.simulate import load_ground_truth
+    from hp6glue.cell import load_cell
+    from hp6glue.pipeline import demonstration_angles
+
+    cell = load_cell(None)
+    cal = Calibration.load(demo_inputs["calibration"])
+    cell = cell.replace(tracker=dataclasses.replace(cell.tracker, T_marker_tip=cal.T_marker_tip))
+    demo = read_recording(demo_inputs["recording"])[0]
+    beads = read_bead_path(dxf=cell.workpiece.dxf, mesh=cell.workpiece.mesh, layer=cell.workpiece.bead_layer,
+                           mesh_units=cell.workpiece.mesh_unit_m)  # fmt: skip
+    tp = skill.transfer_skill(demo, beads, cell)
+    series = demonstration_angles(demo, tp, cell)
+    assert len(series) == 1
+    s, work, travel, idx = series[0]
+    gt = load_ground_truth(demo_inputs["truth"])
+    frame = demo.frame[idx]
+    on = gt.bead_on[frame]
+    assert on.mean() > 0.9  # the association found the bead, not the approach or the pauses
+    # The truth at the same samples, expressed in the same path frames: the true gun orientation R_W_T.
+    from scipy.spatial.transform import Rotation
+
+    _dp, prof, _T = tp.profiles[0]
+    _, tt, nn = _dp.at(s[on])
+    R_true = Rotation.from_quat(gt.gun_quaternion[frame[on]][:, [1, 2, 3, 0]]).as_matrix()
+    # seen through the estimated registration (its own error is the skill stage's, scored elsewhere)
+    R_est_true = tp.registration.T_work_source[:3, :3] @ gt.T_source_work[:3, :3]
+    R_true = R_est_true @ R_true
+    true_work, true_travel, _ = skill.matrix_to_angles(np.swapaxes(skill.path_frames(tt, nn), 1, 2) @ R_true)
+    d_work = np.degrees(work[on] - true_work)
+    d_travel = np.degrees(travel[on] - true_travel)
+    # what is left is the tracker's orientation noise (0.2 deg) and drift (0.5 deg)
+    assert np.sqrt(np.mean(d_work**2)) < 1.0 and np.sqrt(np.mean(d_travel**2)) < 1.0
+    # and they vary as the true ones do (steeper in corners): strongly correlated
+    assert np.corrcoef(travel[on], true_travel)[0, 1] > 0.95
+    # the smoothed profile the report plots follows the raw one
+    smooth_at = np.interp(s[on], prof.s, prof.travel)
+    assert np.degrees(np.sqrt(np.mean((smooth_at - travel[on]) ** 2))) < 1.5
