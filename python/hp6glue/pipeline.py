@@ -13,6 +13,7 @@ import logging
 import math
 import os
 import sys
+import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +38,7 @@ class Progress:
 
     def __init__(self, stages: Sequence[str], enabled: bool | None = None) -> None:
         self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.timings: dict[str, float] = {}  # wall time (s) per stage, for summary.json and benchmarks
         self._bar = None
         if self.enabled:
             from tqdm import tqdm
@@ -48,7 +50,9 @@ class Progress:
         log.debug("stage: %s", name)
         if self._bar is not None:
             self._bar.set_description(name)
+        t0 = time.perf_counter()
         yield
+        self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
         if self._bar is not None:
             self._bar.update(1)
 
@@ -480,6 +484,7 @@ def view_cell(
 
 # ---------------------------------------------------------------------------------------------- run
 RUN_STAGES = ("cell", "recording", "CAD path", "skill transfer", "planning", "job", "report")
+DEMO_STAGES = ("simulate inputs", *RUN_STAGES)
 
 
 def _aggregate_checks(checks: Sequence[Any]) -> list[Check]:
@@ -732,7 +737,8 @@ def run_pipeline(
         data = build_report(title or f"Gluing job {cell.controller.job_name}", cell, demo, beads, tp, program,
                             fidelity, facts, notes, robot)  # fmt: skip
         outcome = Outcome(data, job=job_path, fidelity=fidelity,
-                          facts={"command": "run", "waypoints": len(program), "timings_s": program.timings})  # fmt: skip
+                          facts={"command": "run", "waypoints": len(program), "planning_timings_s": program.timings,
+                                 "stage_timings_s": progress.timings})  # fmt: skip
         write_outputs(outcome, out_dir)
         from .report import write_report
 
@@ -796,7 +802,9 @@ def prepare_demo_inputs(in_dir: Path, seed: int = 1) -> dict[str, Path]:
 
 def run_demo(out_dir: Path, progress: Progress | None = None, seed: int = 1) -> Outcome:
     """``hp6glue demo``: the whole pipeline on the bundled example (simulated inputs in ``out_dir/input``)."""
-    inputs = prepare_demo_inputs(out_dir / "input", seed=seed)
+    progress = progress or Progress(DEMO_STAGES, enabled=False)
+    with progress.stage("simulate inputs"):
+        inputs = prepare_demo_inputs(out_dir / "input", seed=seed)
     outcome = run_pipeline(
         inputs["recording"], None, out_dir, calibration=inputs["calibration"], ground_truth=inputs["truth"],
         progress=progress, title="hp6glue demo: the example rear side window",

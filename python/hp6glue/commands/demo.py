@@ -34,13 +34,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from ..pipeline import RUN_STAGES, Progress, run_demo
+    from ..pipeline import DEMO_STAGES, Progress, run_demo
 
     if args.out.exists() and not args.out.is_dir():
         from ..errors import InputError
 
         raise InputError("exists and is not a folder", path=args.out)
-    progress = Progress(RUN_STAGES, enabled=progress_enabled(args))
+    progress = Progress(DEMO_STAGES, enabled=progress_enabled(args))
     try:
         outcome = run_demo(args.out, progress, seed=args.seed)
     finally:
