@@ -194,47 +194,6 @@ def test_view_writes_the_example_cell(capsys, tmp_path):
     assert "MeshCat" in html
 
 
-# ---------------------------------------------------------------------------------------------- demo
-def _ik_available() -> bool:
-    from hp6glue.robot import Robot
-
-    return hasattr(Robot, "path_ik")
-
-
-@pytest.mark.skipif(
-    not _ik_available(), reason="the kinematics stage's path IK (Robot.path_ik) is not merged yet"
-)
-def test_demo_end_to_end_with_console_script(tmp_path):
-    """The README's main command on a fresh folder: a job, a report and a summary whose checks all pass."""
-    exe = shutil.which("hp6glue", path=str(Path(sys.executable).parent))
-    assert exe, "the hp6glue console script is not installed next to this Python"
-    out = tmp_path / "demo"
-    proc = subprocess.run([exe, "demo", "--out", str(out)], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "Traceback" not in proc.stderr
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["ok"] is True
-    job = Path(summary["job"])
-    assert job.is_file() and job.suffix == ".JBI" and str(job) in proc.stdout
-    assert str(out / "report.html") in proc.stdout
-    assert summary["checks"] and all(c["passed"] for c in summary["checks"])
-    for c in summary["checks"]:
-        assert set(c) >= {"name", "passed", "margin", "unit"}
-    fid = summary["fidelity"]
-    assert fid["position_max_mm"] <= 0.5
-    assert fid["orientation_rms_deg"] <= 1.0 and fid["orientation_max_deg"] <= 3.0
-    assert fid["speed_rms_pct"] <= 5.0
-    # The job is a real NX100 job: it parses, and passes validate against the same cell.
-    from hp6glue.inform import parse_job
-
-    parsed = parse_job(job)
-    assert parsed.point_count == summary["waypoints"]
-    val = subprocess.run([exe, "validate", str(job), "--json"], capture_output=True, text=True, timeout=60)
-    assert val.returncode == 0, val.stdout + val.stderr
-    html = (out / "report.html").read_text(encoding="utf-8")
-    assert "Safe to run" in html and html.count("<svg") >= 10
-
-
 def test_console_script_bad_input_exit_code(tmp_path):
     exe = shutil.which("hp6glue", path=str(Path(sys.executable).parent))
     proc = subprocess.run(

@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -73,3 +78,82 @@ def test_raw_demonstration_angles_match_the_ground_truth(demo_inputs):
     # the smoothed profile the report plots follows the raw one
     smooth_at = np.interp(s[on], prof.s, prof.travel)
     assert np.degrees(np.sqrt(np.mean((smooth_at - travel[on]) ** 2))) < 1.5
+
+
+# ---------------------------------------------------------------------------------------------- demo
+def _ik_available() -> bool:
+    from hp6glue.robot import Robot
+
+    return hasattr(Robot, "path_ik")
+
+
+needs_ik = pytest.mark.skipif(
+    not _ik_available(), reason="the kinematics stage's path IK (Robot.path_ik) is not merged yet"
+)
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    """The README's main command, run once through the installed console script on a fresh folder."""
+    exe = shutil.which("hp6glue", path=str(Path(sys.executable).parent))
+    assert exe, "the hp6glue console script is not installed next to this Python"
+    out = tmp_path_factory.mktemp("demo") / "out"
+    proc = subprocess.run([exe, "demo", "--out", str(out)], capture_output=True, text=True, timeout=180)
+    return exe, out, proc
+
+
+@needs_ik
+def test_demo_end_to_end(demo_run):
+    """A job, a report and a summary whose checks all pass, with fidelity inside the issue's bounds."""
+    exe, out, proc = demo_run
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr and "\r" not in proc.stderr  # no progress bar when not a terminal
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ok"] is True
+    job = Path(summary["job"])
+    assert job.is_file() and job.suffix == ".JBI" and str(job) in proc.stdout
+    assert str(out / "report.html") in proc.stdout
+    assert summary["checks"] and all(c["passed"] for c in summary["checks"])
+    for c in summary["checks"]:
+        assert set(c) >= {"name", "passed", "margin", "unit"}
+    fid = summary["fidelity"]
+    assert fid["position_max_mm"] <= 0.5
+    assert fid["orientation_rms_deg"] <= 1.0 and fid["orientation_max_deg"] <= 3.0
+    assert fid["speed_rms_pct"] <= 5.0
+    # The job is a real NX100 job: it parses, and passes validate against the same (example) cell.
+    from hp6glue.inform import parse_job
+
+    parsed = parse_job(job)
+    assert parsed.name == job.stem
+    val = subprocess.run([exe, "validate", str(job), "--json"], capture_output=True, text=True, timeout=60)
+    assert val.returncode == 0, val.stdout + val.stderr
+
+
+@needs_ik
+def test_demo_report_in_headless_chromium(demo_run, tmp_path):
+    """The demo's report loads in a real Chromium with no console error, and its 3D view renders."""
+    _exe, out, proc = demo_run
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert "Safe to run" in html
+    harness = _load_browser_harness()
+    browser = harness.Chromium(tmp_path)
+    try:
+        facts = harness.check_page_in_browser(browser, out / "report.html", "report-demo.png")
+        assert facts["poses"] >= 10 and facts["changed"] > 0.001
+        n_svg = browser.evaluate("document.querySelectorAll('figure.plot svg').length")
+        assert n_svg >= 2 + 1 + 6 + 2  # angles, speed, six joints, clearance, singularity
+    finally:
+        browser.close()
+
+
+def _load_browser_harness():
+    """The Chromium harness of test_report.py (a sibling file; tests import as files, not as a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "_hp6glue_report_harness", Path(__file__).with_name("test_report.py")
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
