@@ -203,3 +203,14 @@ def test_console_script_bad_input_exit_code(tmp_path):
     assert proc.stderr.strip().splitlines() == [
         f"hp6glue validate: error: {tmp_path / 'MISSING.JBI'}: job file not found"
     ]
+
+
+def test_run_on_a_real_recording_that_is_not_a_gluing_demonstration(capsys, corpus, cell_file, tmp_path):
+    """A real LIBERTY file (a sensor turned 90 degrees, no bead): refused in one line, exit 1, not a crash."""
+    rec = corpus / "liberty" / "Polhemus_90degXclean_data.csv"
+    code, _, err = run_cli(
+        capsys, "run", "--recording", str(rec), "--cell", str(cell_file), "--out", str(tmp_path / "o")
+    )
+    assert code == EXIT_CHECKS_FAILED
+    assert "does not follow the bead path" in one_line_error(err, "run")
+    assert not list(tmp_path.rglob("*.JBI"))  # no job from a refused demonstration
