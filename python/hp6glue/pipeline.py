@@ -626,7 +626,12 @@ def build_report(
         [b.points for b in beads], np.asarray(program.T_work_tcp)[finite], robot=robot,
     )  # fmt: skip
     notes = notes + list(tp.notes) + list(program.changes)
-    return ReportData(title, checks, facts, notes, plots, scene, _now())
+    failures = [
+        Check(c.name, False, float(c.margin), c.unit, c.detail, c.where)
+        for c in program.checks
+        if not c.passed
+    ]
+    return ReportData(title, checks, facts, notes, plots, scene, _now(), failures)
 
 
 def run_pipeline(

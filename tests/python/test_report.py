@@ -93,6 +93,16 @@ def test_failures_listed_first_and_verdict():
     ok = ReportData("J", checks=[Check("reach", True, 3.0, "mm")])
     assert ok.ok and "Safe to run" in render_report(ok)
     assert not ReportData("J").ok and "NOT VALIDATED" in render_report(ReportData("J"))
+    # every failing instance is listed under the aggregated checks
+    detailed = ReportData(
+        "J",
+        checks=data.checks,
+        failures=[
+            Check("clearance", False, -2.5, "mm", "gun-glass", f"segment {i}-{i + 1}") for i in range(3)
+        ],
+    )
+    html = render_report(detailed)
+    assert "All 3 failing waypoint and segment checks" in html and "segment 2-3" in html
 
 
 def test_text_is_escaped():

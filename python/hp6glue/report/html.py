@@ -25,6 +25,7 @@ from .model import Check, ReportData, Scene, SceneMesh
 from .svg import render_plot
 
 THREE_BUNDLE = ("meshcat", "viewer/dist/main.min.js")
+MAX_FAILURES_LISTED = 500  # beyond that the page gets long and the summary's counts say enough
 
 
 @functools.cache
@@ -136,6 +137,10 @@ def render_report(data: ReportData, *, view_only: bool = False) -> str:
         }
         for c in data.sorted_checks()
     ]
+    failures = [
+        {"name": c.name, "margin_text": _margin_text(c), "where": c.where, "detail": c.detail}
+        for c in data.failures[:MAX_FAILURES_LISTED]
+    ]
     has_scene = data.scene is not None
     viewer_js = resources.files("hp6glue.report").joinpath("viewer.js").read_text(encoding="utf-8")
     return (
@@ -151,6 +156,7 @@ def render_report(data: ReportData, *, view_only: bool = False) -> str:
             facts=data.facts,
             notes=data.notes,
             checks=checks,
+            failures=failures,
             n_failed=sum(not c.passed for c in data.checks),
             plots=[Markup(render_plot(p, f"plot{i}")) for i, p in enumerate(data.plots)],
             has_scene=has_scene,

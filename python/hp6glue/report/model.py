@@ -195,6 +195,8 @@ class ReportData:
         The 3D view, when there is a cell and a program to show.
     generated : str
         When the report was made (injectable for byte-identical output).
+    failures : list of Check
+        Every failing instance behind the (aggregated) ``checks``, listed in full under them.
     """
 
     title: str
@@ -204,6 +206,7 @@ class ReportData:
     plots: list[Plot] = field(default_factory=list)
     scene: Scene | None = None
     generated: str = ""
+    failures: list[Check] = field(default_factory=list)  # every failing instance (per waypoint / segment)
 
     @property
     def ok(self) -> bool:
