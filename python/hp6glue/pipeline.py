@@ -529,14 +529,19 @@ def demonstration_angles(demo: Any, tp: Any, cell: Any) -> list[tuple[np.ndarray
     from . import skill
 
     t = np.asarray(demo.t, dtype=float)
-    p_src = np.asarray(demo.position, dtype=float)
-    R_src = Rotation.from_quat(np.asarray(demo.quaternion)[:, [1, 2, 3, 0]]).as_matrix()
+    q = np.asarray(demo.quaternion, dtype=float)
+    good = np.isfinite(t) & np.isfinite(demo.position).all(axis=1) & (np.linalg.norm(q, axis=1) > 0.5)
+    rows = np.flatnonzero(good)
+    t, q = t[rows], q[rows]
+    p_sensor = np.asarray(demo.position, dtype=float)[rows]
+    R_src = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    p_src = p_sensor
     T_MT = cell.tracker.T_marker_tip
     if T_MT is not None:
-        p_src = p_src + R_src @ T_MT[:3, 3]
+        p_src = p_sensor + R_src @ T_MT[:3, 3]
         R_src = R_src @ T_MT[:3, :3]
     reg = tp.registration
-    p_work = reg.tip_in_work(p_src)
+    p_work = reg.tip_in_work(p_src, p_sensor)
     R_work = reg.T_work_source[:3, :3] @ R_src
     out = []
     dense = [dp for dp, _prof, _T in tp.profiles]
@@ -546,7 +551,7 @@ def demonstration_angles(demo: Any, tp: Any, cell: Any) -> list[tuple[np.ndarray
         _, tt, nn = dp.at(a.s)
         R_P_T = np.swapaxes(skill.path_frames(tt, nn), 1, 2) @ R_work[a.sample_index]
         work, travel, _spin = skill.matrix_to_angles(R_P_T)
-        out.append((a.s, work, travel, a.sample_index))
+        out.append((a.s, work, travel, rows[a.sample_index]))
     return out
 
 
