@@ -206,6 +206,9 @@ def write_outputs(outcome: Outcome, out_dir: Path, *, report_name: str = "report
     with atomic_write(outcome.summary_path, "w", encoding="utf-8") as f:
         json.dump(outcome.summary(), f, indent=2)
         f.write("\n")
+    from .report.html import readable_by_all
+
+    readable_by_all(outcome.summary_path)
     return outcome
 
 
@@ -726,6 +729,9 @@ def run_pipeline(
         name = cell.controller.job_name
         if program.passed or force:
             job_path = plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
+            from .report.html import readable_by_all
+
+            readable_by_all(job_path)
             if not program.passed:
                 notes.append(f"the job was written although {len(program.failures)} checks failed (--force)")
         else:

@@ -14,7 +14,7 @@ import numpy as np
 
 from .model import Plot
 
-WIDTH, HEIGHT = 640, 260
+WIDTH, HEIGHT = 600, 250
 MARGIN_L, MARGIN_R, MARGIN_T, MARGIN_B = 62, 16, 28, 40
 MAX_POINTS = 800
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#17becf", "#7f7f7f")
