@@ -359,14 +359,77 @@ def validate_job(
 
 
 def _program_checks_for_job(job: Any, cell: Any, notes: list[str]) -> list[Check]:
-    """Checks of the job's motion in the cell (reach, joint limits, collision) where the stages allow."""
-    checks: list[Check] = []
-    rectan = [p for p in job.positions if p.kind in ("C", "P") and not p.is_pulse]
-    if rectan:
+    """Reach, joint limits, wrist singularity and collision of the job's RECTAN robot positions in this
+    cell: IK (kinematics stage) with each position's RCONF, then the collision stage's scene (plan's
+    build of it). Positions in another user frame cannot be placed in the cell and are left out (noted)."""
+    from .inform import rectan_to_poses
+    from .plan import build_scene, robot_for_cell
+
+    rows = [p for p in job.positions if p.kind in ("C", "P") and not p.is_pulse]
+    placeable = [
+        p
+        for p in rows
+        if p.postype in ("BASE", "ROBOT") or (p.postype == "USER" and p.user == cell.workpiece.user_frame)
+    ]
+    if len(placeable) < len(rows):
         notes.append(
-            f"{len(rectan)} RECTAN positions: reach, joint limits and clearance of each need the planner's "
-            "checks (hp6glue.plan)"
+            f"{len(rows) - len(placeable)} RECTAN position(s) in a frame the cell does not define (another user or "
+            "tool frame) were not placed in the cell"
         )
+    if not placeable:
+        return []
+    robot = robot_for_cell(cell)
+    T = rectan_to_poses([p.values[:6] for p in placeable])
+    user = np.array([p.postype == "USER" for p in placeable])
+    T[user] = cell.T_base_work @ T[user]
+    flags = np.array([(list(p.rconf or ()) + [0] * 6)[:6] for p in placeable], dtype=np.int64)
+    q, found = robot.ik_rconf(T, flags, tool=cell.tool.T_flange_tcp)
+    label = [p.table_label() for p in placeable]
+    checks: list[Check] = []
+    n_bad = int((~found).sum())
+    first_bad = label[int(np.flatnonzero(~found)[0])] if n_bad else ""
+    checks.append(
+        Check("reach", n_bad == 0, -float(n_bad) if n_bad else math.nan, "positions" if n_bad else "",
+              f"{len(placeable) - n_bad}/{len(placeable)} positions reachable with their RCONF by the cell's robot and tool",
+              first_bad)
+    )  # fmt: skip
+    if not found.any():
+        return checks
+    qf, lab = q[found], [lb for lb, ok in zip(label, found, strict=True) if ok]
+    lim = robot.limits
+    dist = np.minimum(qf - lim.lower, lim.upper - qf) - cell.limits.joint_limit_margin  # (K, 6) rad
+    k, j = np.unravel_index(int(np.argmin(dist)), dist.shape)
+    m = math.degrees(float(dist[k, j]))
+    checks.append(
+        Check(
+            "joint_limits",
+            m >= 0,
+            m,
+            "deg",
+            f"joint {robot.joint_names[j]} (beyond the {math.degrees(cell.limits.joint_limit_margin):.0f} deg margin)",
+            lab[k],
+        )
+    )
+    sing = np.abs(qf[:, 4]) - cell.limits.singularity_margin
+    k = int(np.argmin(sing))
+    m = math.degrees(float(sing[k]))
+    checks.append(
+        Check("singularity", m >= 0, m, "deg", f"|B| = {math.degrees(abs(qf[k, 4])):.1f} deg", lab[k])
+    )
+    scene, _body, _nozzle = build_scene(cell, robot)
+    hit = np.asarray(scene.check(qf).collision, bool)  # contact, or a clearance pair under its margin
+    near = scene.distance(qf)
+    dist_m = np.asarray(near.distance, dtype=float)
+    k = int(np.nanargmin(dist_m)) if np.isfinite(dist_m).any() else 0
+    pair = near.pair[k] or ("?", "?")
+    checks.append(
+        Check("collision", not hit.any(), float(dist_m[k] - cell.limits.clearance) * 1e3, "mm",
+              f"{int((~hit).sum())}/{len(hit)} positions clear; closest pair {pair[0]} - {pair[1]} at "
+              f"{dist_m[k] * 1e3:.1f} mm (required {cell.limits.clearance * 1e3:.0f} mm)", lab[k])
+    )  # fmt: skip
+    notes.append(
+        "positions are checked where they are taught; the motions between them are not interpolated here"
+    )
     return checks
 
 

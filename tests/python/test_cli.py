@@ -146,7 +146,7 @@ def test_validate_every_corpus_job(capsys, corpus, cell_file, tmp_path):
     """Every corpus job is read and judged; those for other robots or cells say why they do not fit."""
     jobs = sorted((corpus / "jbi").glob("*.JBI"))
     assert len(jobs) >= 10
-    reasons = {}
+    reasons, names = {}, {}
     for job in jobs:
         code, out, err = run_cli(capsys, "validate", str(job), "--cell", str(cell_file), "--json")
         assert code in (EXIT_OK, EXIT_CHECKS_FAILED), f"{job.name}: exit {code}: {err}"
@@ -157,6 +157,7 @@ def test_validate_every_corpus_job(capsys, corpus, cell_file, tmp_path):
         assert summary["checks"][: len(failed)] == failed
         assert all(c["detail"] for c in failed)
         reasons[job.name] = {c["name"]: c["detail"] for c in failed}
+        names[job.name] = {c["name"] for c in summary["checks"]}
     # Multi-robot and station jobs do not fit the one-HP6 cell, and the report says what they move.
     assert (
         "RB2" in reasons["R1-R2-S1.JBI"]["control groups"]
@@ -170,6 +171,8 @@ def test_validate_every_corpus_job(capsys, corpus, cell_file, tmp_path):
     # A tool the cell does not have, and NX100 name rules.
     assert "TOOL 9" in reasons["PROG1-ROBODK.JBI"]["tool number"]
     assert "13 characters" in reasons["PSTART-SAMPLE.JBI"]["rule name-length"]
+    # RECTAN positions in a frame the cell knows are placed in the cell and checked like a program.
+    assert {"reach", "joint_limits", "singularity", "collision"} <= names["BACK34IN.JBI"]
     # Vendor instructions we do not model are never silently accepted.
     assert "instructions understood" in reasons["PSTART-SAMPLE.JBI"]
 
