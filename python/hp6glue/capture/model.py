@@ -14,13 +14,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    "FLAG_GAP_BEFORE",
-    "FLAG_FLIP_REPAIRED",
-    "FLAG_OUT_OF_MAP",
     "FLAG_DEVICE_ERROR",
+    "FLAG_FLIP_REPAIRED",
+    "FLAG_GAP_BEFORE",
     "FLAG_NAMES",
-    "Issue",
+    "FLAG_OUT_OF_MAP",
     "Demonstration",
+    "Issue",
 ]
 
 # Per-sample quality flags (bit mask, ``Demonstration.flags``).
@@ -179,6 +179,36 @@ class Demonstration:
         T[:, 3, 3] = 1.0
         return T
 
+    def tip_poses(self, T_marker_tip: NDArray[np.float64], T_work_source: NDArray[np.float64] | None = None):
+        """Tool-tip poses: ``T_source_tip = T_source_marker @ T_marker_tip``, or ``T_work_tip`` when
+        ``T_work_source`` is given; shape (N, 4, 4), metres."""
+        from .. import frames
+
+        T = frames.compose(self.transforms(), T_marker_tip) if self.n else np.zeros((0, 4, 4))
+        if T_work_source is not None and self.n:
+            T = frames.compose(T_work_source, T)
+        return T
+
+    def select(self, mask: NDArray[np.bool_]) -> Demonstration:
+        """A copy with only the samples where ``mask`` is True (e.g. ``demo.select(demo.valid)``)."""
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != (self.n,):
+            raise ValueError(f"mask: expected shape ({self.n},), got {m.shape}")
+        import dataclasses
+
+        return dataclasses.replace(
+            self,
+            t=self.t[m],
+            position=self.position[m],
+            quaternion=self.quaternion[m],
+            flags=self.flags[m],
+            frame=self.frame[m],
+            error_code=self.error_code[m],
+            host_time=None if self.host_time is None else self.host_time[m],
+            line=self.line[m],
+            issues=list(self.issues),
+        )
+
     def issue_count(self, kind: str) -> int:
         """Total count of the issues of one kind (0 if none)."""
         return int(sum(i.count for i in self.issues if i.kind == kind))
@@ -205,7 +235,9 @@ class Demonstration:
             "missing_samples": int(gaps[gaps > 0].sum()),
             "duplicates_removed": self.issue_count("repeated_samples"),
             "flips_repaired": self.issue_count("hemisphere_flip"),
-            "flagged_samples": {name: int(((self.flags & bit) != 0).sum()) for bit, name in FLAG_NAMES.items()},
+            "flagged_samples": {
+                name: int(((self.flags & bit) != 0).sum()) for bit, name in FLAG_NAMES.items()
+            },
             "position_min_m": self.position.min(axis=0).tolist() if self.n else None,
             "position_max_m": self.position.max(axis=0).tolist() if self.n else None,
             "max_rotation_from_first_deg": angle,
