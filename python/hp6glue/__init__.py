@@ -30,6 +30,8 @@ __all__ = [
     "ValidationError",
     "Robot",
     "Scene",
+    "BeadPath",
+    "read_bead_path",
 ]
 
 # Public names provided by submodules, resolved lazily (PEP 562).
@@ -38,6 +40,8 @@ _LAZY = {
     "read_recording": ("hp6glue.capture", "read_recording"),
     "Demonstration": ("hp6glue.capture", "Demonstration"),
     "Scene": ("hp6glue.collision", "Scene"),
+    "BeadPath": ("hp6glue.cad", "BeadPath"),
+    "read_bead_path": ("hp6glue.cad", "read_bead_path"),
 }
 
 

@@ -108,6 +108,16 @@ def test_lwpolyline_with_bulges_is_the_same_rectangle(tmp_path):
     assert np.count_nonzero(c.bulges) == 4  # the arcs stay arcs
 
 
+def test_repeated_vertices_keep_their_bulges(tmp_path):
+    doc = _doc()
+    r, b = RF, math.tan(math.pi / 8)
+    pts = [(r, 0, 0), (W - r, 0, 0), (W - r, 0, b), (W, r, 0), (W, H - r, b), (W - r, H, 0), (r, H, b),
+           (r, H, b), (0, H - r, 0), (0, r, b), (r, 0, 0)]  # fmt: skip
+    doc.modelspace().add_lwpolyline(pts, format="xyb", close=True, dxfattribs={"layer": "BEAD"})
+    c = contours_from_dxf(_save(doc, tmp_path))[0][0]
+    assert c.vertices.shape[0] == 8 and abs(c.length - EXACT_LEN) < 1e-9
+
+
 def test_shuffled_and_reversed_entities_chain_into_the_same_contour(tmp_path):
     doc = _doc()
     filleted_rectangle_entities(doc.modelspace())
@@ -193,6 +203,8 @@ def test_every_entity_kind_and_block_references(tmp_path):
         "RECT", (1000, 0), dxfattribs={"layer": "BEAD", "rotation": 30, "xscale": 2, "yscale": 2}
     )
     msp.add_circle((0, 2000), 40, dxfattribs={"layer": "BEAD"})
+    # A mirrored reference (negative x scale): its arcs turn the other way, the contour is still exact.
+    msp.add_blockref("RECT", (6000, 0), dxfattribs={"layer": "BEAD", "xscale": -1})
     msp.add_ellipse((500, 2000), major_axis=(60, 0), ratio=0.5, dxfattribs={"layer": "BEAD"})
     fit = [(2000 + 100 * math.cos(t), 100 * math.sin(t)) for t in np.linspace(0, 2 * math.pi, 40)[:-1]]
     sp = msp.add_spline(dxfattribs={"layer": "BEAD"})
@@ -205,8 +217,12 @@ def test_every_entity_kind_and_block_references(tmp_path):
     cs = sorted(
         contours_from_dxf(_save(doc, tmp_path), chord_tol=1e-8)[0], key=lambda c: c.vertices[:, 0].min()
     )
-    assert len(cs) == 6
-    circle, ellipse, rect, spline, poly2d, poly3d = cs
+    assert len(cs) == 7
+    circle, ellipse, rect, spline, poly2d, poly3d, mirrored = cs
+    assert abs(mirrored.length - EXACT_LEN) < 1e-9 and abs(mirrored.signed_area() - EXACT_AREA) < 1e-12
+    assert np.allclose(mirrored.vertices[:, 0].max(), 6.0) and np.allclose(
+        mirrored.vertices[:, 0].min(), 6.0 - W / 1000
+    )
     assert abs(circle.length - 2 * math.pi * 0.04) < 1e-12
     h = ((60 - 30) / (60 + 30)) ** 2
     ramanujan = math.pi * (0.06 + 0.03) * (1 + 3 * h / (10 + math.sqrt(4 - 3 * h)))
@@ -280,6 +296,17 @@ def test_not_a_dxf_fails_clearly(tmp_path):
         assert str(p) in str(exc.value)
     with pytest.raises(InputError, match="no such file"):
         read_bead_path(tmp_path / "missing.dxf")
+
+
+def test_malformed_dxf_is_read_in_recover_mode(tmp_path, caplog):
+    doc = _doc()
+    doc.modelspace().add_circle((0, 0), 10, dxfattribs={"layer": "BEAD"})
+    good = _save(doc, tmp_path)
+    bad = tmp_path / "no_eof.dxf"
+    bad.write_text(good.read_text().replace("\n  0\nEOF\n", "\n"))
+    with caplog.at_level(logging.WARNING):
+        c = contours_from_dxf(bad)[0][0]
+    assert abs(c.length - 2 * math.pi * 0.01) < 1e-12 and "recover mode" in caplog.text
 
 
 def test_branching_entities_fail_with_the_place(tmp_path):

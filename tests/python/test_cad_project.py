@@ -84,7 +84,7 @@ def test_projection_along_a_tilted_direction_lands_on_the_line(tmp_path):
 
 
 def test_projection_miss_names_the_places(tmp_path):
-    glass = GlassMesh(cylinder_mesh(x=(-0.2, 0.2)))
+    glass = cylinder_mesh(x=(-0.2, 0.2))  # a trimesh.Trimesh is accepted as it is
     with pytest.raises(ProjectionMiss) as exc:
         read_bead_path(rectangle_dxf(tmp_path, 0.5, 0.3, 0.03), glass)
     msg = str(exc.value)
@@ -118,6 +118,12 @@ def test_mesh_units_and_pose(tmp_path):
     bead = read_bead_path(rectangle_dxf(tmp_path, 0.3, 0.2, 0.03), path, mesh_units="mm", T_work_mesh=T)[0]
     p = bead.points
     assert np.abs(np.hypot(p[:, 1], RC - p[:, 2]) - RC).max() < 2e-6  # STL stores float32
+    # Every usual mesh format reads the same glass (metres here).
+    for ext in ("ply", "obj", "glb", "off"):
+        f = tmp_path / f"cyl.{ext}"
+        cylinder_mesh().export(f)
+        b = read_bead_path(rectangle_dxf(tmp_path, 0.3, 0.2, 0.03), f)[0]
+        assert np.abs(np.hypot(b.points[:, 1], RC - b.points[:, 2]) - RC).max() < 2e-6, ext
     with pytest.raises(InputError, match=r"not a readable mesh|no triangles"):
         bad = tmp_path / "bad.stl"
         bad.write_bytes(b"solid x\nfacet nonsense\n")
@@ -173,3 +179,16 @@ def test_beadpath_resampling():
     assert abs(r.length - b.length) < 1e-12
     with pytest.raises(ValueError):
         b.resample()
+
+
+def test_locate_finds_arclength_and_distance():
+    b = circle_path(r=0.1, n=2000)
+    phi = np.array([0.0, 0.3, 2.0, 6.0])
+    q = np.column_stack((0.102 * np.cos(phi), 0.102 * np.sin(phi), np.full(4, 0.001)))
+    s, d, _ = b.locate(q)
+    # The polyline's arclength at angle phi is r * phi to the chords' deficit (~4e-7 relative here).
+    assert np.allclose(s, 0.1 * phi * b.length / (2 * np.pi * 0.1), atol=1e-9)
+    assert np.allclose(d, math.hypot(0.002, 0.001), atol=1e-6)
+    o = circle_path(closed=False)
+    s, d, _ = o.locate([[0.2, -0.05, 0.0], [-0.2, -0.05, 0.0]])  # beyond the ends: clamped
+    assert np.allclose(s, [0.0, o.length]) and np.all(d > 0.05)
