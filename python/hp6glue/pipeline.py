@@ -358,12 +358,15 @@ def validate_job(
     return outcome
 
 
-def _program_checks_for_job(job: Any, cell: Any, notes: list[str]) -> list[Check]:
-    """Reach, joint limits, wrist singularity and collision of the job's RECTAN robot positions in this
-    cell: IK (kinematics stage) with each position's RCONF, then the collision stage's scene (plan's
-    build of it). Positions in another user frame cannot be placed in the cell and are left out (noted)."""
+def place_job_positions(job: Any, cell: Any, robot: Any, notes: list[str]) -> tuple | None:
+    """The job's RECTAN robot positions (C, P) that this cell can place (BASE/ROBOT, or USER in the cell's
+    user frame), in file order, solved by IK with their RCONF.
+
+    Returns
+    -------
+    (q (K, 6) rad, found (K,) bool, labels (K,) list of str, T_base_tcp (K, 4, 4)) or None when none.
+    """
     from .inform import rectan_to_poses
-    from .plan import build_scene, robot_for_cell
 
     rows = [p for p in job.positions if p.kind in ("C", "P") and not p.is_pulse]
     placeable = [
@@ -377,20 +380,32 @@ def _program_checks_for_job(job: Any, cell: Any, notes: list[str]) -> list[Check
             "tool frame) were not placed in the cell"
         )
     if not placeable:
-        return []
-    robot = robot_for_cell(cell)
+        return None
     T = rectan_to_poses([p.values[:6] for p in placeable])
     user = np.array([p.postype == "USER" for p in placeable])
     T[user] = cell.T_base_work @ T[user]
     flags = np.array([(list(p.rconf or ()) + [0] * 6)[:6] for p in placeable], dtype=np.int64)
     q, found = robot.ik_rconf(T, flags, tool=cell.tool.T_flange_tcp)
-    label = [p.table_label() for p in placeable]
+    return q, found, [p.table_label() for p in placeable], T
+
+
+def _program_checks_for_job(job: Any, cell: Any, notes: list[str]) -> list[Check]:
+    """Reach, joint limits, wrist singularity and collision of the job's RECTAN robot positions in this
+    cell: IK (kinematics stage) with each position's RCONF, then the collision stage's scene (plan's
+    build of it). Positions in another user frame cannot be placed in the cell and are left out (noted)."""
+    from .plan import build_scene, robot_for_cell
+
+    robot = robot_for_cell(cell)
+    placed = place_job_positions(job, cell, robot, notes)
+    if placed is None:
+        return []
+    q, found, label, _T = placed
     checks: list[Check] = []
     n_bad = int((~found).sum())
     first_bad = label[int(np.flatnonzero(~found)[0])] if n_bad else ""
     checks.append(
         Check("reach", n_bad == 0, -float(n_bad) if n_bad else math.nan, "positions" if n_bad else "",
-              f"{len(placeable) - n_bad}/{len(placeable)} positions reachable with their RCONF by the cell's robot and tool",
+              f"{len(label) - n_bad}/{len(label)} positions reachable with their RCONF by the cell's robot and tool",
               first_bad)
     )  # fmt: skip
     if not found.any():
@@ -525,9 +540,15 @@ def cell_scene(
 
 
 def view_cell(
-    cell_path: str | os.PathLike[str] | None, out: Path, *, dxf: str | None = None, mesh: str | None = None
+    cell_path: str | os.PathLike[str] | None,
+    out: Path,
+    *,
+    dxf: str | None = None,
+    mesh: str | None = None,
+    job: str | os.PathLike[str] | None = None,
 ) -> Path:
-    """Write the 3D view of a cell (robot at home, glass, bead path from the cell's CAD) to ``out``."""
+    """Write the 3D view of a cell to ``out``: the robot at home, or posed at a job's positions (those the
+    cell can place: RECTAN in its user frame or the base frame), the glass and the bead path."""
     from .cad import read_bead_path
     from .cell import load_cell
     from .report import write_report
@@ -544,8 +565,25 @@ def view_cell(
         beads = [p.points for p in paths]
     else:
         notes.append("the cell names no DXF or glass mesh: no bead path shown")
-    scene = cell_scene(cell, labels=["home"], beads_work=beads, glass_mesh=mesh)
-    return write_report(ReportData(f"Cell {cell.name}", notes=notes, scene=scene), out, view_only=True)
+    q, labels, title = None, ["home"], f"Cell {cell.name}"
+    if job is not None:
+        from .inform import parse_job
+        from .plan import robot_for_cell
+
+        parsed = parse_job(require_file(job, "job file"))
+        placed = place_job_positions(parsed, cell, robot_for_cell(cell), notes)
+        title = f"Job {parsed.name} in cell {cell.name}"
+        if placed is None or not placed[1].any():
+            notes.append(
+                "no position of the job can be placed and reached in this cell: the robot is shown at home"
+            )
+        else:
+            qj, found, lab, _T = placed
+            q, labels = qj[found], [lb for lb, ok in zip(lab, found, strict=True) if ok]
+            if not found.all():
+                notes.append(f"{int((~found).sum())} position(s) unreachable with their RCONF are not shown")
+    scene = cell_scene(cell, q, labels, beads_work=beads, glass_mesh=mesh)
+    return write_report(ReportData(title, notes=notes, scene=scene), out, view_only=True)
 
 
 # ---------------------------------------------------------------------------------------------- run

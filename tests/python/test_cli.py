@@ -217,3 +217,17 @@ def test_run_on_a_real_recording_that_is_not_a_gluing_demonstration(capsys, corp
     assert code == EXIT_CHECKS_FAILED
     assert "does not follow the bead path" in one_line_error(err, "run")
     assert not list(tmp_path.rglob("*.JBI"))  # no job from a refused demonstration
+
+
+def test_view_poses_a_job_in_the_cell(capsys, corpus, tmp_path):
+    """A corpus job's USER-frame positions, solved by IK with their RCONF, become the slider's poses."""
+    code, _out, _ = run_cli(
+        capsys, "view", str(corpus / "jbi" / "BACK34IN.JBI"), "--out", str(tmp_path / "v.html")
+    )
+    assert code == EXIT_OK
+    html = (tmp_path / "v.html").read_text(encoding="utf-8")
+    scene = json.loads(html.split('id="hp6glue-scene">', 1)[1].split("</script>", 1)[0].replace("<\\/", "</"))
+    assert scene["robot"]["K"] >= 20 and scene["labels"][0] == "C00000"
+    assert "unreachable with their RCONF are not shown" in html  # one of its 25 positions is out of reach
+    code, _, err = run_cli(capsys, "view", str(tmp_path / "v.html"))
+    assert code == EXIT_BAD_INPUT and "neither an output folder" in one_line_error(err, "view")
