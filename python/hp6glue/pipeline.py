@@ -837,6 +837,12 @@ def run_pipeline(
                 notes.append(f"the job was written although {len(program.failures)} checks failed (--force)")
         else:
             notes.append("no job written: the program fails checks (see above); --force writes it anyway")
+            stale = out_dir / f"{name}.JBI"
+            if stale.exists():
+                # A job left from an earlier run must not pass for this program's: set it aside.
+                aside = stale.with_name(stale.name + ".previous")
+                os.replace(stale, aside)
+                notes.append(f"an earlier {stale.name} in {out_dir} was renamed {aside.name}: it is not this program")
     facts = [
         ("recording", f"{rec} ({demo.format}, sensor {demo.sensor}, {len(demo.t)} samples at {demo.rate_hz:g} Hz)"),
         ("cell", str(cell.path or "bundled example cell")),
