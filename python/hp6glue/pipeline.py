@@ -719,7 +719,7 @@ def build_report(
     plots.append(
         clearance_plot(None, None, None)
         if clr is None
-        else Plot("Clearance margin along the program", "waypoint", "margin beyond the required clearance [mm]",
+        else Plot("Clearance beyond the required margin", "waypoint", "clearance margin [mm]",
                   [Curve("clearance margin", clr[0], clr[1] * 1e-3)], [Limit("required", 0.0, "lower")], y_scale=1e3)
     )  # fmt: skip
     B = np.degrees(np.abs(np.asarray(program.q, dtype=float)[:, 4])) if len(program.q) else None
