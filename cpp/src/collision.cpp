@@ -20,6 +20,37 @@ using Geometry = std::shared_ptr<fcl::CollisionGeometryd>;
 
 std::pair<int, int> key(int a, int b) { return a < b ? std::make_pair(a, b) : std::make_pair(b, a); }
 
+// Hull-style meshes (robot link envelopes, tool cylinders) have long sliver triangles whose boxes
+// overlap each other's near every contact, so a query between two close links tests many leaf
+// pairs. Bisecting every edge longer than max(3 cm, diagonal / 100) leaves the surface unchanged and
+// halves the time of whole-robot checks (benchmarks/bench_collision.py, docs/collision.md).
+void split_long_triangles(const TriangleMesh& m, std::vector<fcl::Vector3d>& v, std::vector<fcl::Triangle>& out) {
+  const double max_edge = std::max(0.03, (m.max_corner() - m.min_corner()).norm() / 100.0);
+  std::vector<Eigen::Vector3i> todo(m.triangles.rbegin(), m.triangles.rend());
+  while (!todo.empty()) {
+    const Eigen::Vector3i f = todo.back();
+    todo.pop_back();
+    int longest = 0;
+    double len = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double l = (v[f[(k + 1) % 3]] - v[f[k]]).norm();
+      if (l > len) {
+        len = l;
+        longest = k;
+      }
+    }
+    if (len <= max_edge) {
+      out.emplace_back(f[0], f[1], f[2]);
+      continue;
+    }
+    const int a = f[longest], b = f[(longest + 1) % 3], c = f[(longest + 2) % 3];
+    v.push_back(0.5 * (v[a] + v[b]));
+    const int mid = static_cast<int>(v.size()) - 1;
+    todo.emplace_back(mid, b, c);  // same orientation as (a, b, c)
+    todo.emplace_back(a, mid, c);
+  }
+}
+
 Geometry make_geometry(const Shape& s) {
   switch (s.type) {
     case Shape::Type::Box:
@@ -33,7 +64,7 @@ Geometry make_geometry(const Shape& s) {
       std::vector<fcl::Vector3d> v(s.mesh->vertices.begin(), s.mesh->vertices.end());
       std::vector<fcl::Triangle> t;
       t.reserve(s.mesh->triangles.size());
-      for (const auto& f : s.mesh->triangles) t.emplace_back(f[0], f[1], f[2]);
+      split_long_triangles(*s.mesh, v, t);
       bvh->beginModel(static_cast<int>(t.size()), static_cast<int>(v.size()));
       bvh->addSubModel(v, t);
       bvh->endModel();
@@ -85,8 +116,6 @@ struct Obb {
   Eigen::Matrix3d R;
   Eigen::Vector3d h;
 };
-
-Obb world_obb(const Box3& local, const Eigen::Isometry3d& T) { return {T * local.c, T.linear(), local.h}; }
 
 // Separating-axis test (15 axes): false when some axis separates the boxes by more than `margin`,
 // which proves their contents are farther apart than `margin`.
@@ -194,7 +223,9 @@ struct CollisionScene::Impl {
     Eigen::Isometry3d T_frame_body;
     bool enabled = true;
     Geometry geometry;
-    Box3 local_box;
+    Box3 local_box;                // axis-aligned in the body frame (AABB broad phase, distance bounds)
+    Eigen::Isometry3d T_body_obb;  // tightest oriented box around the body (OBB broad phase)
+    Eigen::Vector3d obb_half;
     std::vector<Eigen::Vector3d> hull;
   };
   struct Pair {
@@ -324,6 +355,18 @@ int CollisionScene::add_body(const std::string& name, int frame, const Shape& sh
     hi = hi.cwiseMax(p);
   }
   b.local_box = {0.5 * (lo + hi), 0.5 * (hi - lo)};
+  b.T_body_obb = Eigen::Isometry3d::Identity();
+  b.T_body_obb.translation() = b.local_box.c;
+  b.obb_half = b.local_box.h;
+  if (const auto* bvh = dynamic_cast<const Bvh*>(b.geometry.get())) {
+    // FCL's root box is fitted to the mesh's principal axes: often tighter for slanted links.
+    const auto& root = bvh->getBV(0).bv.obb;
+    if (root.extent.prod() < b.obb_half.prod()) {
+      b.T_body_obb.linear() = root.axis;
+      b.T_body_obb.translation() = root.To;
+      b.obb_half = root.extent;
+    }
+  }
   impl_->bodies.push_back(std::move(b));
   impl_->rebuild();
   return static_cast<int>(impl_->bodies.size()) - 1;
@@ -421,7 +464,8 @@ CheckResult CollisionScene::check(const Eigen::Isometry3d* frame_poses) const {
   for (std::size_t i = 0; i < bodies.size(); ++i) {
     const auto& B = bodies[i];
     T[i] = B.frame == 0 ? B.T_frame_body : frame_poses[B.frame - 1] * B.T_frame_body;
-    obb[i] = world_obb(B.local_box, T[i]);
+    const Eigen::Isometry3d W = T[i] * B.T_body_obb;
+    obb[i] = {W.translation(), W.linear(), B.obb_half};
   }
   CheckResult out;
   for (const auto& p : impl_->pairs) {
@@ -503,6 +547,13 @@ std::vector<DistanceResult> CollisionScene::pair_distances(const Eigen::Isometry
   return out;
 }
 
+std::pair<Eigen::Vector3d, double> CollisionScene::bounding_sphere(int body) const {
+  impl_->check_body(body);
+  const auto& B = impl_->bodies[body];
+  const Eigen::Vector3d c = B.T_frame_body * B.local_box.c;
+  return {c, body_radius_about(body, c)};
+}
+
 double CollisionScene::body_radius_about(int body, const Eigen::Vector3d& p_frame) const {
   impl_->check_body(body);
   const auto& B = impl_->bodies[body];
@@ -528,6 +579,7 @@ RobotScene::RobotScene(ChainKinematics chain, const std::vector<double>& q_ref) 
   last_joint_.assign(L, -1);
   first_link_of_joint_.assign(J, -1);
   axis_point_.assign(J, Eigen::Vector3d::Zero());
+  axis_dir_.assign(J, Eigen::Vector3d::UnitZ());
   std::vector<Eigen::Vector3d> o_base(J);
   const double step = 0.3;
   for (std::size_t j = 0; j < J; ++j) {
@@ -554,6 +606,7 @@ RobotScene::RobotScene(ChainKinematics chain, const std::vector<double>& q_ref) 
     const Eigen::Vector3d o = p0 + A.completeOrthogonalDecomposition().solve(M.translation() - A * p0);
     o_base[j] = o;
     axis_point_[j] = P0[c].inverse() * o;
+    axis_dir_[j] = P0[c].linear().transpose() * Eigen::AngleAxisd(M.linear()).axis();
   }
   base_pose_ = P0;
   axis_gap_.assign(J, 0.0);
@@ -693,15 +746,58 @@ double RobotScene::swept_bound(int body, const double* dq) const {
   return s;
 }
 
+std::vector<RobotScene::SweepBody> RobotScene::sweep_bodies() const {
+  std::vector<SweepBody> out;
+  for (int b = 0; b < static_cast<int>(scene_.num_bodies()); ++b) {
+    const int f = scene_.body_frame(b);
+    if (f == 0 || last_joint_[f - 1] < 0) continue;
+    const auto [centre, radius] = scene_.bounding_sphere(b);
+    out.push_back({f - 1, centre, radius, radii(b)});
+  }
+  return out;
+}
+
+// While the joints move linearly, a point p of the body moves at most sum_j |dq_j| * max_t d_j(t),
+// d_j = distance of p from axis j. d_j(0) <= (distance of the bounding sphere's centre from axis j
+// at q_a) + radius; it changes only through the joints after j (rotation about axis j keeps it),
+// by at most their own swept bound sum_{i>j} |dq_i| r_i. Each term also stays below r_j.
+double RobotScene::segment_bound(const SweepBody& b, const std::vector<Eigen::Isometry3d>& P_a,
+                                 const double* dq) const {
+  const int J = last_joint_[b.link];
+  const Eigen::Vector3d c = P_a[b.link] * b.centre;
+  double total = 0.0, after = 0.0;
+  for (int j = J; j >= 0; --j) {
+    const Eigen::Isometry3d& L = P_a[first_link_of_joint_[j]];
+    const Eigen::Vector3d o = L * axis_point_[j];
+    const Eigen::Vector3d u = L.linear() * axis_dir_[j];
+    const double d0 = (c - o).cross(u).norm() + b.radius;
+    const double aj = std::abs(dq[j]);
+    total += aj * std::min(b.r[j], d0 + after);
+    after += aj * b.r[j];
+  }
+  return total;
+}
+
+double RobotScene::swept_bound(int body, const double* q_a, const double* q_b) const {
+  const int f = scene_.body_frame(body);
+  if (f == 0 || last_joint_[f - 1] < 0) return 0.0;
+  const auto [centre, radius] = scene_.bounding_sphere(body);
+  const SweepBody b{f - 1, centre, radius, radii(body)};
+  std::vector<Eigen::Isometry3d> P;
+  poses(q_a, P);
+  std::vector<double> dq(chain_.dof);
+  for (std::size_t j = 0; j < chain_.dof; ++j) dq[j] = q_b[j] - q_a[j];
+  return segment_bound(b, P, dq.data());
+}
+
 MotionResult RobotScene::check_motion(const double* q, std::size_t n, double max_step, bool first_only,
                                       std::vector<MotionResult>* per_segment) const {
   if (!(std::isfinite(max_step) && max_step > 0.0)) throw InvalidArgument("max_step must be finite and > 0");
   const std::size_t J = chain_.dof;
-  // r[b][j] for the moving bodies; the bound of a segment is the largest over bodies.
-  std::vector<std::vector<double>> r;
-  for (int b = 0; b < static_cast<int>(scene_.num_bodies()); ++b)
-    if (scene_.body_frame(b) != 0) r.push_back(radii(b));
-  std::vector<Eigen::Isometry3d> link;
+  // The bound of a segment is the largest over the moving bodies.
+  const std::vector<SweepBody> sweep = sweep_bodies();
+  std::vector<Eigen::Isometry3d> link, P_a;
+  std::vector<double> dq(J);
   std::vector<double> qs(J);
   MotionResult first;
   if (per_segment) per_segment->assign(n > 0 ? n - 1 : 0, MotionResult{});
@@ -726,12 +822,10 @@ MotionResult RobotScene::check_motion(const double* q, std::size_t n, double max
   for (std::size_t seg = 0; seg + 1 < n; ++seg) {
     const double* a = q + seg * J;
     const double* b = a + J;
+    for (std::size_t j = 0; j < J; ++j) dq[j] = b[j] - a[j];
+    poses(a, P_a);
     double bound = 0.0;
-    for (const auto& rb : r) {
-      double s = 0.0;
-      for (std::size_t j = 0; j < J; ++j) s += std::abs(b[j] - a[j]) * rb[j];
-      bound = std::max(bound, s);
-    }
+    for (const auto& sb : sweep) bound = std::max(bound, segment_bound(sb, P_a, dq.data()));
     const auto steps = static_cast<std::size_t>(std::max(1.0, std::ceil(bound / max_step)));
     MotionResult seg_result;
     seg_result.segment = seg;

@@ -29,9 +29,9 @@ __all__ = [
     "UnreachableError",
     "ValidationError",
     "Robot",
-    "Scene",
     "BeadPath",
     "read_bead_path",
+    "Scene",
 ]
 
 # Public names provided by submodules, resolved lazily (PEP 562).
@@ -39,9 +39,9 @@ _LAZY = {
     "Robot": ("hp6glue.robot", "Robot"),
     "read_recording": ("hp6glue.capture", "read_recording"),
     "Demonstration": ("hp6glue.capture", "Demonstration"),
-    "Scene": ("hp6glue.collision", "Scene"),
     "BeadPath": ("hp6glue.cad", "BeadPath"),
     "read_bead_path": ("hp6glue.cad", "read_bead_path"),
+    "Scene": ("hp6glue.collision", "Scene"),
 }
 
 

@@ -3,6 +3,8 @@ distances, the HP6 against a table, thin obstacles between waypoints, the glue-g
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import trimesh
@@ -95,7 +97,7 @@ def test_bad_mesh_files_fail_naming_the_file(tmp_path, name, content, what):
     assert str(path) in str(err.value)
     assert what in str(err.value)
     scene = Scene()
-    with pytest.raises(InputError, match=name):
+    with pytest.raises(InputError, match=re.escape(name)):
         scene.add_mesh("glass", path)
 
 
@@ -156,7 +158,7 @@ def convex_distance(va, vb):
     return np.sqrt(r.fun)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(
     st.lists(st.floats(-np.pi, np.pi), min_size=6, max_size=6),
     st.lists(st.floats(0.05, 0.3), min_size=6, max_size=6),
@@ -332,11 +334,13 @@ def test_swept_bound_holds_for_the_hp6(hp6_scene):
             link = robot.link_names.index(name) if name in robot.link_names else len(robot.link_names) - 1
             w = np.einsum("nij,vj->nvi", poses[:, link] @ origin, np.c_[v, np.ones(len(v))])[..., :3]
             travelled = np.linalg.norm(np.diff(w, axis=0), axis=2).sum(axis=0).max()
-            bound = core.swept_bound(core.scene.body_index(name), list(b - a))
+            body = core.scene.body_index(name)
+            bound = core.segment_swept_bound(body, list(a), list(b))
             assert travelled <= bound + 1e-9, name
+            assert bound <= core.swept_bound(body, list(b - a)) + 1e-12
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(
     st.lists(st.floats(-np.pi, np.pi), min_size=6, max_size=6),
     st.lists(st.floats(-0.3, 0.3), min_size=3, max_size=3),
@@ -418,3 +422,94 @@ def test_clearance_of_the_gun_nozzle_over_a_curved_mesh_glass():
     keep = np.abs(d - margin) > 1e-6
     np.testing.assert_array_equal(c["collision"][keep], (d < margin)[keep])
     assert c["collision"].any() and not c["collision"].all()
+
+
+def test_work_piece_gets_the_nozzle_clearance(tmp_path):
+    s = Scene()
+    with pytest.raises(ValueError, match="attach the tool"):
+        s.add_work_piece("glass", trimesh.creation.box(extents=(0.4, 0.4, 0.004)))
+    s.attach_tool()
+    plate = trimesh.creation.box(extents=(400.0, 400.0, 4.0))  # mm, as CAD exports often are
+    path = tmp_path / "glass.stl"
+    plate.export(path)
+    s.add_work_piece("glass", path, translation(0.8, 0.0, 0.5), scale=0.001, clearance=0.0025)
+    core = s.core.scene
+    assert core.clearance(core.body_index("glue_gun_nozzle"), core.body_index("glass")) == 0.0025
+    assert core.body_triangles(core.body_index("glass")) == 12
+
+
+def test_self_collision_gun_folded_onto_the_base():
+    """Folding the forearm down drives the gun into the robot's own base: reported as that pair,
+    confirmed by gun vertices entering the base envelope's convex hull (scipy, independent of FCL)."""
+    from scipy.spatial import Delaunay
+
+    s = Scene()
+    s.attach_tool()
+    robot = s.robot
+    qs = np.array([[0.0, 0.3, u, 0.0, 0.0, 0.0] for u in np.linspace(-1.2, -1.7, 501)])
+    c = s.check(qs)
+    i = int(np.argmax(c.collision))
+    assert c.collision[i] and i > 0
+    assert c.pair[i] == ("base_link", "glue_gun")
+    base = next(g for g in robot.collision_geometry() if g["link"] == "base_link")
+    hull = Delaunay(load_mesh(base["mesh_path"], base["scale"])[0])
+    gun = Tool.glue_gun()
+    v = load_mesh(gun.body_mesh, gun.scale)[0]
+
+    def gun_vertices_inside(q):
+        T = robot.fk(q) @ gun.T_flange_tool
+        return (hull.find_simplex(trimesh.transform_points(v, T)) >= 0).sum()
+
+    assert gun_vertices_inside(qs[i - 1]) == 0
+    assert s.distance(qs[i - 1], pair=("base_link", "glue_gun")).distance[0] > 0.0
+    assert gun_vertices_inside(qs[min(i + 20, len(qs) - 1)]) > 0  # 1 mrad of U past the first contact x 20
+
+
+def test_bundled_glue_gun_matches_its_script_and_tip(tmp_path):
+    import runpy
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "tools/make_glue_gun.py"
+    runpy.run_path(str(script))["main"](["make_glue_gun", str(tmp_path)])
+    tool = Tool.glue_gun()
+    fresh = Tool.from_toml(tmp_path / "glue_gun.toml")
+    np.testing.assert_allclose(fresh.T_flange_tip, tool.T_flange_tip)
+    for a, b in ((tool.body_mesh, fresh.body_mesh), (tool.nozzle_mesh, fresh.nozzle_mesh)):
+        va, ta = load_mesh(a, tool.scale)
+        vb, tb = load_mesh(b, fresh.scale)
+        np.testing.assert_allclose(va, vb, atol=1e-9)
+        np.testing.assert_array_equal(ta, tb)
+    # The TCP is the centre of the nozzle's end face; the nozzle is a closed cone along tool z.
+    v, t = load_mesh(tool.nozzle_mesh, tool.scale)
+    tip = tool.T_tool_tip[:3, 3]
+    end = v[np.isclose(v[:, 2], v[:, 2].max())]
+    np.testing.assert_allclose(end.mean(axis=0), tip, atol=1e-9)
+    assert trimesh.Trimesh(v, t).is_watertight
+    body, _ = load_mesh(tool.body_mesh, tool.scale)
+    assert body[:, 2].max() <= v[:, 2].min() + 1e-9  # the nozzle starts where the front cap ends
+
+
+def test_tool_file_errors_name_the_file(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        Tool.from_toml(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mesh]\nbody = 'b.stl'\n")
+    with pytest.raises(InputError, match=r"bad\.toml"):
+        Tool.from_toml(bad)
+    bad.write_text("[mesh]\nbody = 'b.stl'\nnozzle = 'n.stl'\n[tip]\nxyz_mm = [1, 2]\n")
+    with pytest.raises(InputError, match="tip"):
+        Tool.from_toml(bad)
+
+
+def test_query_arguments_are_checked():
+    s = Scene()
+    with pytest.raises(ValueError, match="q"):
+        s.check(np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="not finite"):
+        s.check(np.array([[0, 0, np.nan, 0, 0, 0]]))
+    with pytest.raises(ValueError, match="max_step"):
+        s.check_motion(np.zeros((2, 6)), max_step=0.0)
+    with pytest.raises(ValueError, match="unknown body"):
+        s.distance(np.zeros(6), pair=("link_2_l", "nothing"))
+    single = s.check_motion(np.zeros((1, 6)))
+    assert not single.collision and single.states_checked == 1

@@ -86,6 +86,16 @@ def test_job_from_program_converts_units_and_places_events():
     assert parse_job(text) == job
 
 
+def test_name_is_settable_and_checked_when_written(tmp_path: Path):
+    job = parse_job(write_job(line_job(3)), v_unit="mm/s")
+    job.name = "BEAD-2"
+    assert "//NAME BEAD-2\r\n" in write_job(job)
+    assert save_job(job, tmp_path)[0].name == "BEAD-2.JBI"
+    job.name = "bead 2"
+    with pytest.raises(ValidationError, match="name-chars"):
+        write_job(job)
+
+
 def test_job_from_program_pulse_and_bad_input():
     job = job_from_program("P1", [[0, 1, 2, 3, 4, 5]], postype="PULSE", moves="MOVJ", joint_speed_pct=5)
     assert "C00000=0,1,2,3,4,5" in write_job(job, date=DATE) and job.positions[0].rconf is None
@@ -253,6 +263,10 @@ def test_job_show_cli(tmp_path: Path):
     assert data["calls"] == ["CLEAN"] and data["rconf"] == [[1, 0, 0, 0, 0, 0]] and data["tools"] == [0]
     text = _cli("job", "show", str(path))
     assert text.returncode == 0 and "positions   4 (C 4)" in text.stdout and "DOUT 3" in text.stdout
+    checked = _cli("job", "show", str(path), "--check", "NX100", "--v-unit", "mm/s", "--json")
+    assert checked.returncode == 0 and json.loads(checked.stdout)["rules"]["passed"] is True
+    unit = _cli("job", "show", str(path), "--check", "NX100")
+    assert unit.returncode == 1 and "v-unit: " in unit.stdout and "NX100: 1 broken" in unit.stdout
     bad = tmp_path / "BAD.JBI"
     bad.write_text("/JOB\n//NAME X\n//POS\n///NPOS 1,0,0,0,0,0\n//INST\nNOP\nEND\n")
     run = _cli("job", "show", str(bad))
