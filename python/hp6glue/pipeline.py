@@ -144,15 +144,24 @@ def robot_scene(
 # ---------------------------------------------------------------------------------------------- outputs
 @dataclass
 class Fidelity:
-    """The program scored against the simulator's ground truth (mm, deg, %)."""
+    """The program scored against the simulator's ground truth (mm, deg, %), by ``plan.score_fidelity``.
+
+    ``extra`` holds the planner's further figures (nozzle-axis-only angles, speed inside the bead without
+    its first and last 10 mm, registration error against the truth).
+    """
 
     position_max_mm: float
     orientation_rms_deg: float
     orientation_max_deg: float
     speed_rms_pct: float
+    extra: dict[str, float] = field(default_factory=dict)
 
-    def to_json(self) -> dict[str, float]:
-        return {k: _finite(v) for k, v in self.__dict__.items()}
+    def to_json(self) -> dict[str, float | None]:
+        main = {
+            k: _finite(getattr(self, k))
+            for k in ("position_max_mm", "orientation_rms_deg", "orientation_max_deg", "speed_rms_pct")
+        }
+        return {**main, **{k: _finite(v) for k, v in self.extra.items() if k not in main}}
 
 
 @dataclass
@@ -822,17 +831,26 @@ def run_pipeline(
 
         gt = load_ground_truth(ground_truth)
         R_true = Rotation.from_quat(np.asarray(gt.gun_quaternion)[:, [1, 2, 3, 0]]).as_matrix()
-        f = plan.score_fidelity(program, gt.tip_position, R_true, gt.tcp_speed, gt.bead_on,
+        # Scored while the worker moves along the path (simulator phase 2), not in the start and end pauses.
+        moving = np.asarray(gt.phase) == 2
+        f = plan.score_fidelity(program, gt.tip_position, R_true, gt.tcp_speed, moving,
                                 T_work_source_true=np.linalg.inv(gt.T_source_work), robot=robot)  # fmt: skip
-        fidelity = Fidelity(f.position_max_mm, f.orientation_rms_deg, f.orientation_max_deg, f.speed_rms_pct)
-    job_path = None
+        fidelity = Fidelity(f.position_max_mm, f.orientation_rms_deg, f.orientation_max_deg, f.speed_rms_pct,
+                            extra=dict(f.as_dict()))  # fmt: skip
+    job_path, extra_jobs = None, []
     with progress.stage("job"):
         name = cell.controller.job_name
         if program.passed or force:
-            job_path = plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
             from .report.html import readable_by_all
 
-            readable_by_all(job_path)
+            # Files written, main job last (parts called from it when the program exceeds the controller's
+            # points per job).
+            written = [
+                Path(p) for p in plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
+            ]
+            for p in written:
+                readable_by_all(p)
+            job_path, extra_jobs = written[-1], written[:-1]
             if not program.passed:
                 notes.append(f"the job was written although {len(program.failures)} checks failed (--force)")
         else:
@@ -842,7 +860,9 @@ def run_pipeline(
                 # A job left from an earlier run must not pass for this program's: set it aside.
                 aside = stale.with_name(stale.name + ".previous")
                 os.replace(stale, aside)
-                notes.append(f"an earlier {stale.name} in {out_dir} was renamed {aside.name}: it is not this program")
+                notes.append(
+                    f"an earlier {stale.name} in {out_dir} was renamed {aside.name}: it is not this program"
+                )
     facts = [
         ("recording", f"{rec} ({demo.format}, sensor {demo.sensor}, {len(demo.t)} samples at {demo.rate_hz:g} Hz)"),
         ("cell", str(cell.path or "bundled example cell")),
@@ -859,7 +879,7 @@ def run_pipeline(
     with progress.stage("report"):
         data = build_report(title or f"Gluing job {cell.controller.job_name}", cell, demo, beads, tp, program,
                             fidelity, facts, notes, robot)  # fmt: skip
-        outcome = Outcome(data, job=job_path, fidelity=fidelity,
+        outcome = Outcome(data, job=job_path, extra_jobs=extra_jobs, fidelity=fidelity,
                           facts={"command": "run", "waypoints": len(program), "planning_timings_s": program.timings,
                                  "stage_timings_s": progress.timings})  # fmt: skip
         write_outputs(outcome, out_dir)
