@@ -875,7 +875,10 @@ def run_pipeline(
     if fidelity is not None:
         facts.append(("fidelity (vs ground truth)",
                       f"position max {fidelity.position_max_mm:.3f} mm, orientation RMS {fidelity.orientation_rms_deg:.2f} deg "
-                      f"/ max {fidelity.orientation_max_deg:.2f} deg, speed RMS {fidelity.speed_rms_pct:.2f} %"))  # fmt: skip
+                      f"/ max {fidelity.orientation_max_deg:.2f} deg (nozzle axis {fidelity.extra.get('axis_rms_deg', math.nan):.2f} "
+                      f"/ {fidelity.extra.get('axis_max_deg', math.nan):.2f} deg), speed RMS {fidelity.speed_rms_pct:.2f} %, "
+                      f"registration {fidelity.extra.get('registration_mm', math.nan):.2f} mm / "
+                      f"{fidelity.extra.get('registration_deg', math.nan):.2f} deg"))  # fmt: skip
     with progress.stage("report"):
         data = build_report(title or f"Gluing job {cell.controller.job_name}", cell, demo, beads, tp, program,
                             fidelity, facts, notes, robot)  # fmt: skip

@@ -47,7 +47,9 @@ def print_outcome(args: argparse.Namespace, outcome) -> int:
         f = outcome.fidelity
         lines.append(
             f"fidelity vs ground truth: position max {f.position_max_mm:.3f} mm, orientation RMS "
-            f"{f.orientation_rms_deg:.2f} deg (max {f.orientation_max_deg:.2f}), speed RMS {f.speed_rms_pct:.2f} %"
+            f"{f.orientation_rms_deg:.2f} deg (max {f.orientation_max_deg:.2f}; nozzle axis "
+            f"{f.extra.get('axis_rms_deg', float('nan')):.2f} / {f.extra.get('axis_max_deg', float('nan')):.2f}), "
+            f"speed RMS {f.speed_rms_pct:.2f} %"
         )
     lines += [
         f"job:     {outcome.job if outcome.job else 'not written (checks failed; --force writes it)'}",
