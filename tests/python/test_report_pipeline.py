@@ -147,3 +147,26 @@ def _load_browser_harness():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def test_run_on_the_demo_inputs_with_json(demo_run, tmp_path, capsys):
+    """`hp6glue run` on the files the demo simulated gives the same program; --json prints the summary."""
+    from hp6glue.cell import example_cell_path
+    from hp6glue.cli import main
+
+    _exe, out, proc = demo_run
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    inp = out / "input"
+    code = main(["run", "--recording", str(inp / "demonstration.bin"), "--cell", str(example_cell_path()),
+                 "--calibration", str(inp / "calibration.json"), "--out", str(tmp_path / "run"), "--json"])  # fmt: skip
+    stdout = capsys.readouterr().out
+    summary = json.loads(stdout)  # nothing but the JSON on stdout
+    assert code == 0 and summary["ok"] is True and summary["fidelity"] is None  # no ground truth given
+    on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())
+    timing = ("stage_timings_s", "planning_timings_s")  # the file is written before the report stage ends
+    assert {k: v for k, v in summary.items() if k not in timing} == {
+        k: v for k, v in on_disk.items() if k not in timing
+    }
+    positions = [ln for ln in Path(summary["job"]).read_text().splitlines() if ln.startswith("C")]
+    demo_job = json.loads((out / "summary.json").read_text())["job"]
+    assert positions == [ln for ln in Path(demo_job).read_text().splitlines() if ln.startswith("C")]
