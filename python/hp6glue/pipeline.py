@@ -752,6 +752,15 @@ def build_report(
     return ReportData(title, checks, facts, notes, plots, scene, _now(), failures)
 
 
+def _with_parts(main_job: Path) -> list[Path]:
+    """The parts a main job calls (written next to it when the program was split), then the main job."""
+    from .inform import parse_job
+
+    calls = [ins.job for ins in parse_job(main_job).instructions if getattr(ins, "op", "") == "call"]
+    parts = [main_job.parent / f"{c}.JBI" for c in calls]
+    return [p for p in parts if p.is_file()] + [main_job]
+
+
 def run_pipeline(
     recording: str | os.PathLike[str],
     cell_path: str | os.PathLike[str] | None,
@@ -845,9 +854,10 @@ def run_pipeline(
 
             # Files written, main job last (parts called from it when the program exceeds the controller's
             # points per job).
-            written = [
-                Path(p) for p in plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
-            ]
+            result = plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
+            written = (
+                [Path(p) for p in result] if isinstance(result, (list, tuple)) else _with_parts(Path(result))
+            )
             for p in written:
                 readable_by_all(p)
             job_path, extra_jobs = written[-1], written[:-1]

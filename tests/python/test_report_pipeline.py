@@ -170,3 +170,27 @@ def test_run_on_the_demo_inputs_with_json(demo_run, tmp_path, capsys):
     positions = [ln for ln in Path(summary["job"]).read_text().splitlines() if ln.startswith("C")]
     demo_job = json.loads((out / "summary.json").read_text())["job"]
     assert positions == [ln for ln in Path(demo_job).read_text().splitlines() if ln.startswith("C")]
+
+
+def test_run_splits_a_long_program_into_parts(demo_run, tmp_path, capsys):
+    """A cell allowing 60 points per job: the main job calls its parts, and the summary lists them all."""
+    from hp6glue.cell import example_cell_path
+    from hp6glue.cli import main
+    from hp6glue.inform import parse_job
+
+    _exe, out, proc = demo_run
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    src = example_cell_path()
+    text = src.read_text(encoding="utf-8").replace('"../example/', f'"{src.parent.parent / "example"}/')
+    cell = tmp_path / "cell.toml"
+    cell.write_text(text.replace("max_points_per_job = 999", "max_points_per_job = 60"), encoding="utf-8")
+    inp = out / "input"
+    code = main(["run", "--recording", str(inp / "demonstration.bin"), "--cell", str(cell),
+                 "--calibration", str(inp / "calibration.json"), "--out", str(tmp_path / "run"), "--json"])  # fmt: skip
+    summary = json.loads(capsys.readouterr().out)
+    assert code == 0 and summary["ok"] is True
+    main_job, *parts = (Path(p) for p in summary["jobs"])
+    assert main_job == Path(summary["job"]) and len(parts) >= 3
+    calls = [ins.job for ins in parse_job(main_job).instructions if getattr(ins, "op", "") == "call"]
+    assert calls == [p.stem for p in parts]
+    assert all(parse_job(p).point_count <= 60 for p in parts)
