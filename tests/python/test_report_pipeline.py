@@ -194,3 +194,13 @@ def test_run_splits_a_long_program_into_parts(demo_run, tmp_path, capsys):
     calls = [ins.job for ins in parse_job(main_job).instructions if getattr(ins, "op", "") == "call"]
     assert calls == [p.stem for p in parts]
     assert all(parse_job(p).point_count <= 60 for p in parts)
+
+
+def test_view_of_a_demo_folder(demo_run, capsys):
+    from hp6glue.cli import main
+
+    _exe, out, _proc = demo_run
+    assert main(["view", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == f"3D view: {(out / 'view.html').resolve()}"
+    html = (out / "view.html").read_text(encoding="utf-8")
+    assert '"K":' in html and "<svg" not in html  # the 3D view alone, posed along the program
