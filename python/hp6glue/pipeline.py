@@ -349,7 +349,12 @@ def validate_job(
         job = parse_job(path)
     with progress.stage("checks"):
         checks, notes = job_fit_checks(job, cell)
-        checks.extend(_program_checks_for_job(job, cell, notes))
+        from .plan import robot_for_cell
+
+        robot = robot_for_cell(cell)
+        placed = place_job_positions(job, cell, robot, notes)
+        checks.extend(_program_checks_for_job(job, cell, robot, placed, notes))
+        plots, scene = _job_plots_and_scene(cell, robot, placed)
     moves = sum(1 for ins in job.instructions if getattr(ins, "op", "") == "move")
     facts = [
         ("job", f"{path} (//NAME {job.name})"),
@@ -358,13 +363,34 @@ def validate_job(
         ("moves", str(moves)),
         ("groups", " / ".join("+".join(g) for g in job.groups)),
     ]  # fmt: skip
-    data = ReportData(f"Validation of {job.name}", checks, facts, notes, plots=[], generated=_now())
+    data = ReportData(f"Validation of {job.name}", checks, facts, notes, plots, scene, _now())
     outcome = Outcome(
         data, job=path, facts={"command": "validate", "cell": str(cell.path) if cell.path else None}
     )
     if out_dir is not None:
         write_outputs(outcome, out_dir)
     return outcome
+
+
+def _job_plots_and_scene(cell: Any, robot: Any, placed: tuple | None) -> tuple[list, Scene | None]:
+    """Joint plots and the 3D view of a job's reachable positions (in file order), for the validate report."""
+    from .report import joint_plots, singularity_plot
+
+    if placed is None or not placed[1].any():
+        return [], None
+    q, found, labels, T = placed
+    qf = q[found]
+    lab = [lb for lb, ok in zip(labels, found, strict=True) if ok]
+    x = np.arange(len(qf), dtype=float)
+    lim = robot.limits
+    plots = joint_plots(x, qf, lim.lower, lim.upper, x_label="reachable position (file order)")
+    plots.append(
+        singularity_plot(x, np.degrees(np.abs(qf[:, 4])), math.degrees(cell.limits.singularity_margin),
+                         "|B| wrist angle [deg]", "reachable position (file order)", 1.0)
+    )  # fmt: skip
+    T_W_R = np.linalg.inv(cell.T_base_work)
+    scene = cell_scene(cell, qf, lab, waypoints_work=T_W_R @ T[found], robot=robot)
+    return plots, scene
 
 
 def place_job_positions(job: Any, cell: Any, robot: Any, notes: list[str]) -> tuple | None:
@@ -398,14 +424,14 @@ def place_job_positions(job: Any, cell: Any, robot: Any, notes: list[str]) -> tu
     return q, found, [p.table_label() for p in placeable], T
 
 
-def _program_checks_for_job(job: Any, cell: Any, notes: list[str]) -> list[Check]:
+def _program_checks_for_job(
+    job: Any, cell: Any, robot: Any, placed: tuple | None, notes: list[str]
+) -> list[Check]:
     """Reach, joint limits, wrist singularity and collision of the job's RECTAN robot positions in this
-    cell: IK (kinematics stage) with each position's RCONF, then the collision stage's scene (plan's
-    build of it). Positions in another user frame cannot be placed in the cell and are left out (noted)."""
-    from .plan import build_scene, robot_for_cell
+    cell (``placed``: :func:`place_job_positions`), in the collision stage's scene (plan's build of it).
+    Positions in another user frame cannot be placed in the cell and are left out (noted)."""
+    from .plan import build_scene
 
-    robot = robot_for_cell(cell)
-    placed = place_job_positions(job, cell, robot, notes)
     if placed is None:
         return []
     q, found, label, _T = placed
@@ -440,16 +466,22 @@ def _program_checks_for_job(job: Any, cell: Any, notes: list[str]) -> list[Check
     checks.append(
         Check("singularity", m >= 0, m, "deg", f"|B| = {math.degrees(abs(qf[k, 4])):.1f} deg", lab[k])
     )
-    scene, _body, _nozzle = build_scene(cell, robot)
+    scene, _body, nozzle = build_scene(cell, robot)
     hit = np.asarray(scene.check(qf).collision, bool)  # contact, or a clearance pair under its margin
     near = scene.distance(qf)
     dist_m = np.asarray(near.distance, dtype=float)
-    k = int(np.nanargmin(dist_m)) if np.isfinite(dist_m).any() else 0
-    pair = near.pair[k] or ("?", "?")
+    # Each pair has its own requirement: the nozzle over the glass its stand-off, everything else the clearance.
+    pairs = [tuple(p) if p else ("?", "?") for p in near.pair]
+    lim = cell.limits
+    required = np.array(
+        [lim.nozzle_standoff if set(p) == {nozzle, "glass"} else lim.clearance for p in pairs]
+    )
+    margin = np.where(np.isfinite(dist_m), dist_m - required, np.inf)
+    k = int(np.argmin(margin)) if len(margin) else 0
     checks.append(
-        Check("collision", not hit.any(), float(dist_m[k] - cell.limits.clearance) * 1e3, "mm",
-              f"{int((~hit).sum())}/{len(hit)} positions clear; closest pair {pair[0]} - {pair[1]} at "
-              f"{dist_m[k] * 1e3:.1f} mm (required {cell.limits.clearance * 1e3:.0f} mm)", lab[k])
+        Check("collision", not hit.any(), float(margin[k]) * 1e3, "mm",
+              f"{int((~hit).sum())}/{len(hit)} positions clear; tightest pair {pairs[k][0]} - {pairs[k][1]} at "
+              f"{dist_m[k] * 1e3:.1f} mm (required {required[k] * 1e3:.0f} mm)", lab[k])
     )  # fmt: skip
     notes.append(
         "positions are checked where they are taught; the motions between them are not interpolated here"

@@ -156,6 +156,9 @@ def test_validate_every_corpus_job(capsys, corpus, cell_file, tmp_path):
         # failures first, each with a reason a person can act on
         assert summary["checks"][: len(failed)] == failed
         assert all(c["detail"] for c in failed)
+        # a margin agrees with its verdict
+        assert all(c["margin"] is None or c["margin"] >= 0 for c in summary["checks"] if c["passed"])
+        assert all(c["margin"] is None or c["margin"] < 0 for c in failed)
         reasons[job.name] = {c["name"]: c["detail"] for c in failed}
         names[job.name] = {c["name"] for c in summary["checks"]}
     # Multi-robot and station jobs do not fit the one-HP6 cell, and the report says what they move.

@@ -119,6 +119,12 @@ def test_demo_end_to_end(demo_run):
     assert parsed.name == job.stem
     val = subprocess.run([exe, "validate", str(job), "--json"], capture_output=True, text=True, timeout=60)
     assert val.returncode == 0, val.stdout + val.stderr
+    checked = {c["name"]: c for c in json.loads(val.stdout)["checks"]}
+    # its positions, placed in the cell by IK with their RCONF, are reachable and clear
+    assert {"reach", "joint_limits", "singularity", "collision"} <= set(checked)
+    # a margin agrees with its verdict: passed checks keep a margin >= 0
+    for summary_checks in (summary["checks"], list(checked.values())):
+        assert all(c["margin"] is None or c["margin"] >= 0 for c in summary_checks if c["passed"])
 
 
 def test_demo_report_in_headless_chromium(demo_run, tmp_path):
