@@ -139,6 +139,16 @@ def test_demo_report_in_headless_chromium(demo_run, tmp_path):
         assert facts["poses"] >= 10 and facts["changed"] > 0.001
         n_svg = browser.evaluate("document.querySelectorAll('figure.plot svg').length")
         assert n_svg >= 2 + 1 + 6 + 2  # angles, speed, six joints, clearance, singularity
+        # the validate report of the demo's job: its positions posed in the cell
+        from hp6glue.pipeline import validate_job
+
+        job = json.loads((out / "summary.json").read_text())["job"]
+        if job:
+            validate_job(job, None, tmp_path / "validate")
+            facts = harness.check_page_in_browser(
+                browser, tmp_path / "validate" / "report.html", "report-validate.png"
+            )
+            assert facts["poses"] >= 10
     finally:
         browser.close()
 
