@@ -1,0 +1,1004 @@
+"""Composes the stages for ``hp6glue demo``, ``run``, ``validate`` and ``view``; no stage logic of its own.
+
+capture (Demonstration) -> calibrate -> cad (BeadPath) -> skill (ToolPath) -> plan (RobotProgram)
+-> inform (job text) -> files; every stage's outputs are translated here into the report's plain data
+(:class:`hp6glue.report.ReportData`) and the machine-readable ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import os
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+from .io import atomic_write
+from .report import Check, ReportData, Scene, SceneMesh
+
+log = logging.getLogger("hp6glue.pipeline")
+
+ROBOT_COLOR = "#1f5fa8"  # Yaskawa blue
+TOOL_COLOR = "#555a60"
+MAX_SCENE_POSES = 400  # the slider's resolution; more poses only make the page heavier
+
+
+# ---------------------------------------------------------------------------------------------- progress
+class Progress:
+    """Stage-by-stage progress on stderr (tqdm), silent when stderr is not a terminal or when quiet."""
+
+    def __init__(self, stages: Sequence[str], enabled: bool | None = None) -> None:
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.timings: dict[str, float] = {}  # wall time (s) per stage, for summary.json and benchmarks
+        self._bar = None
+        if self.enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=len(stages), unit="stage", leave=False, file=sys.stderr)
+
+    @contextlib.contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        log.debug("stage: %s", name)
+        if self._bar is not None:
+            self._bar.set_description(name)
+        t0 = time.perf_counter()
+        yield
+        self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+        if self._bar is not None:
+            self._bar.update(1)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+# ---------------------------------------------------------------------------------------------- 3D scene
+def robot_meshes(robot: Any, color: str = ROBOT_COLOR) -> tuple[list[SceneMesh], list[int]]:
+    """The robot's link meshes for the 3D view and, for each, the row of ``robot.link_poses`` it follows.
+
+    Parameters
+    ----------
+    robot : hp6glue.Robot
+        Its ``collision_geometry()`` gives each link's mesh file (or primitive), scale and origin.
+    """
+    import trimesh
+
+    names = robot.link_names
+    meshes, rows = [], []
+    for g in robot.collision_geometry():
+        kind = g["type"]
+        if kind == "mesh":
+            m = trimesh.load(g["mesh_path"], force="mesh")
+            m.apply_scale(np.asarray(g["scale"], dtype=float))
+        elif kind == "box":
+            m = trimesh.creation.box(extents=np.asarray(g["size"], dtype=float))
+        elif kind == "cylinder":
+            r, h = float(g["size"][0]), float(g["size"][1])
+            m = trimesh.creation.cylinder(radius=r, height=h, sections=24)
+        elif kind == "sphere":
+            m = trimesh.creation.icosphere(radius=float(g["size"][0]), subdivisions=2)
+        else:
+            continue
+        meshes.append(
+            SceneMesh(g["link"], m.vertices, m.faces, color, 1.0, np.asarray(g["origin"], dtype=float))
+        )
+        rows.append(names.index(g["link"]))
+    return meshes, rows
+
+
+def _subsample(n: int, limit: int = MAX_SCENE_POSES) -> np.ndarray:
+    return np.unique(np.linspace(0, n - 1, min(n, limit)).round().astype(int)) if n else np.zeros(0, int)
+
+
+def robot_scene(
+    robot: Any,
+    q: np.ndarray,
+    T_world_base: np.ndarray,
+    T_flange_tcp: np.ndarray | None = None,
+    tool_mesh: SceneMesh | None = None,
+    labels: Sequence[str] | None = None,
+    static: Sequence[SceneMesh] = (),
+    beads: Sequence[np.ndarray] = (),
+    waypoint_frames: np.ndarray | None = None,
+) -> Scene:
+    """The 3D view of a robot posed at joint solutions ``q`` (K, dof) rad, with the static cell.
+
+    ``tool_mesh`` (its ``T_world_mesh`` read as ``T_flange_mesh``) is attached to the flange frame.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    keep = _subsample(len(q))
+    q = q[keep]
+    labels = [labels[i] for i in keep] if labels is not None else [f"pose {i + 1}" for i in keep]
+    T_world_base = np.asarray(T_world_base, dtype=float)
+    links = T_world_base @ robot.link_poses(q)  # (K, L, 4, 4)
+    flange = T_world_base @ robot.fk(q, "tool0")  # (K, 4, 4)
+    tcp = flange @ (np.eye(4) if T_flange_tcp is None else np.asarray(T_flange_tcp, dtype=float))
+    meshes, rows = robot_meshes(robot)
+    poses = links[:, rows]
+    if tool_mesh is not None:
+        meshes.append(tool_mesh)
+        poses = np.concatenate([poses, flange[:, None]], axis=1)
+    # Joint origins for the stick-figure fallback and for framing the view.
+    points = np.concatenate([links[:, :, :3, 3], tcp[:, None, :3, 3]], axis=1)
+    return Scene(
+        meshes=list(static),
+        beads=list(beads),
+        robot_points=points,
+        tool_poses=tcp,
+        waypoint_frames=np.zeros((0, 4, 4)) if waypoint_frames is None else waypoint_frames,
+        pose_labels=labels,
+        robot_meshes=meshes,
+        link_poses=poses,
+    )
+
+
+# ---------------------------------------------------------------------------------------------- outputs
+@dataclass
+class Fidelity:
+    """The program scored against the simulator's ground truth (mm, deg, %), by ``plan.score_fidelity``.
+
+    ``extra`` holds the planner's further figures (nozzle-axis-only angles, speed inside the bead without
+    its first and last 10 mm, registration error against the truth).
+    """
+
+    position_max_mm: float
+    orientation_rms_deg: float
+    orientation_max_deg: float
+    speed_rms_pct: float
+    extra: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, float | None]:
+        main = {
+            k: _finite(getattr(self, k))
+            for k in ("position_max_mm", "orientation_rms_deg", "orientation_max_deg", "speed_rms_pct")
+        }
+        return {**main, **{k: _finite(v) for k, v in self.extra.items() if k not in main}}
+
+
+@dataclass
+class Outcome:
+    """What a pipeline command produced: its checks, files and report data."""
+
+    report: ReportData
+    job: Path | None = None
+    extra_jobs: list[Path] = field(default_factory=list)
+    report_path: Path | None = None
+    summary_path: Path | None = None
+    fidelity: Fidelity | None = None
+    facts: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.report.ok
+
+    @property
+    def checks(self) -> list[Check]:
+        return self.report.checks
+
+    def summary(self) -> dict[str, Any]:
+        """The machine-readable summary (``summary.json``; ``--json`` prints the same)."""
+        failed = [c.name for c in self.checks if not c.passed]
+        return {
+            "ok": self.ok,
+            "job": str(self.job) if self.job else None,
+            "jobs": [str(p) for p in ([self.job] if self.job else []) + self.extra_jobs],
+            "report": str(self.report_path) if self.report_path else None,
+            "checks": [c.to_json() for c in self.report.sorted_checks()],
+            "failed": failed,
+            "fidelity": self.fidelity.to_json() if self.fidelity else None,
+            "notes": list(self.report.notes),
+            **{k: v for k, v in self.facts.items() if k not in ("ok", "job", "checks", "fidelity")},
+        }
+
+
+def _finite(v: Any) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def write_outputs(outcome: Outcome, out_dir: Path, *, report_name: str = "report.html") -> Outcome:
+    """Write report.html and summary.json into ``out_dir`` (atomically) and record their paths."""
+    from .report import write_report
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    outcome.report_path = write_report(outcome.report, out_dir / report_name)
+    outcome.summary_path = out_dir / "summary.json"
+    with atomic_write(outcome.summary_path, "w", encoding="utf-8") as f:
+        json.dump(outcome.summary(), f, indent=2)
+        f.write("\n")
+    from .report.html import readable_by_all
+
+    readable_by_all(outcome.summary_path)
+    return outcome
+
+
+def require_file(path: str | os.PathLike[str] | None, what: str) -> Path | None:
+    """The path as a Path, or an InputError naming it when it is missing or not a file."""
+    if path is None:
+        return None
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{what} not found", path=p)
+    if not p.is_file():
+        raise InputError(f"{what} is not a file", path=p)
+    return p
+
+
+# ---------------------------------------------------------------------------------------------- validate
+def _check_from_rule_group(rule: str, violations: list[Any], what: str) -> Check:
+    if not violations:
+        return Check(f"rule {rule}", True, math.nan, "", what)
+    first = "; ".join(v.message for v in violations[:3])
+    more = f" (+{len(violations) - 3} more)" if len(violations) > 3 else ""
+    return Check(f"rule {rule}", False, -float(len(violations)), "violations", f"{first}{more}")
+
+
+def job_fit_checks(job: Any, cell: Any) -> tuple[list[Check], list[str]]:
+    """Does a parsed job fit this cell? Compares the job's header and tables with the cell configuration
+    and runs the controller's INFORM rules (hp6glue.inform.rules); returns (checks, notes).
+
+    Each check names in its detail why a foreign job does not fit (other robots or stations, other tool
+    or user frames, another controller's RCONF, speeds outside the cell's range).
+    """
+    from .inform import rules as inform_rules
+    from .inform.profiles import resolve_options
+
+    ctl = cell.controller
+    checks: list[Check] = []
+    notes: list[str] = []
+    profile, opts = resolve_options(
+        ctl.type,
+        {
+            "v_unit": ctl.speed_unit,
+            "rconf_length": ctl.rconf_length,
+            "max_points": ctl.max_points_per_job,
+            "linear_speed_range_mm_s": (ctl.v_min * 1e3, ctl.v_max * 1e3),
+        },
+    )
+    by_rule: dict[str, list[Any]] = {}
+    for v in inform_rules.check_job(job, profile, opts):
+        by_rule.setdefault(v.name, []).append(v)
+    # The rules that decide whether this controller accepts the job; the others are listed when broken.
+    shown = ["name-length", "name-chars", "tool-range", "user-range", "rconf-length", "speed-v", "speed-vj",
+             "references", "max-points"]  # fmt: skip
+    for rule in dict.fromkeys(shown + sorted(by_rule)):
+        checks.append(_check_from_rule_group(rule, by_rule.get(rule, []), inform_rules.RULES.get(rule, rule)))
+
+    groups = [g for group in job.groups for g in group]
+    foreign = [g for g in groups if g != "RB1"]
+    n_robot_groups = sum(1 for group in job.groups if any(g.startswith("RB") for g in group))
+    if foreign or n_robot_groups != 1:
+        checks.append(
+            Check("control groups", False, -float(len(foreign) or 1), "groups",
+                  f"the job moves {', '.join(groups) or 'no named control group'}; this cell has one robot (RB1, the HP6) "
+                  "and no base axis or station", "///GROUP")
+        )  # fmt: skip
+    else:
+        checks.append(Check("control groups", True, math.nan, "", "the job moves RB1 only, the cell's HP6"))
+    robot_positions = [p for p in job.positions if p.kind in ("C", "P")]
+    tools = sorted({p.tool for p in robot_positions if p.tool is not None})
+    bad_tools = [t for t in tools if t != cell.tool.number]
+    checks.append(
+        Check("tool number", not bad_tools, -float(len(bad_tools)) if bad_tools else math.nan, "",
+              f"positions use TOOL {', '.join(map(str, tools)) or '(none)'}; the cell's glue gun is TOOL "
+              f"{cell.tool.number}")
+    )  # fmt: skip
+    users = sorted({p.user for p in robot_positions if p.user is not None})
+    bad_users = [u for u in users if u != cell.workpiece.user_frame]
+    if users:
+        checks.append(
+            Check("user frame", not bad_users, -float(len(bad_users)) if bad_users else math.nan, "",
+                  f"positions use USER {', '.join(map(str, users))}; the cell defines USER "
+                  f"{cell.workpiece.user_frame} on the glass")
+        )  # fmt: skip
+    verbatim = [ins.text for ins in job.instructions if getattr(ins, "op", "") == "verbatim"]
+    if verbatim:
+        kinds = sorted({t.split()[0] for t in verbatim if t.split()})
+        checks.append(
+            Check("instructions understood", False, -float(len(verbatim)), "instructions",
+                  f"{len(verbatim)} instruction(s) hp6glue does not model ({', '.join(kinds[:6])}): what they do "
+                  "in this cell cannot be checked; review them on the pendant")
+        )  # fmt: skip
+    else:
+        checks.append(
+            Check("instructions understood", True, math.nan, "", "every instruction is one hp6glue models")
+        )
+    postypes = sorted({p.postype for p in robot_positions})
+    if not robot_positions:
+        notes.append("the job has no robot positions: only its instructions and header could be checked")
+    if "PULSE" in postypes:
+        notes.append(
+            "PULSE positions: the HP6's pulse-per-degree ratios are not public and the cell gives none, so "
+            "joint angles (limits, reach, collision) of these positions are not checked"
+        )
+    return checks, notes
+
+
+def validate_job(
+    job_path: str | os.PathLike[str],
+    cell_path: str | os.PathLike[str] | None,
+    out_dir: Path | None = None,
+    progress: Progress | None = None,
+) -> Outcome:
+    """Parse an existing job (ours or anyone's), run every check against the cell, and report.
+
+    Raises
+    ------
+    InputError
+        The job or cell file is missing, unreadable or malformed (exit code 2).
+    """
+    from .cell import load_cell
+    from .inform import parse_job
+
+    path = require_file(job_path, "job file")
+    if cell_path is not None:
+        require_file(cell_path, "cell file")
+    progress = progress or Progress(["cell", "job", "checks"], enabled=False)
+    with progress.stage("cell"):
+        cell = load_cell(cell_path)
+    with progress.stage("job"):
+        job = parse_job(path)
+    with progress.stage("checks"):
+        checks, notes = job_fit_checks(job, cell)
+        from .plan import robot_for_cell
+
+        robot = robot_for_cell(cell)
+        placed = place_job_positions(job, cell, robot, notes)
+        checks.extend(_program_checks_for_job(job, cell, robot, placed, notes))
+        plots, scene = _job_plots_and_scene(cell, robot, placed)
+    moves = sum(1 for ins in job.instructions if getattr(ins, "op", "") == "move")
+    facts = [
+        ("job", f"{path} (//NAME {job.name})"),
+        ("cell", str(cell.path or "bundled example cell")),
+        ("positions", f"{job.point_count} ({', '.join(f'{k} {n}' for k, n in zip(('C', 'BC', 'EC', 'P', 'BP', 'EX'), job.npos, strict=True) if n)})"),
+        ("moves", str(moves)),
+        ("groups", " / ".join("+".join(g) for g in job.groups)),
+    ]  # fmt: skip
+    data = ReportData(f"Validation of {job.name}", checks, facts, notes, plots, scene, _now())
+    outcome = Outcome(
+        data, job=path, facts={"command": "validate", "cell": str(cell.path) if cell.path else None}
+    )
+    if out_dir is not None:
+        write_outputs(outcome, out_dir)
+    return outcome
+
+
+def _job_plots_and_scene(cell: Any, robot: Any, placed: tuple | None) -> tuple[list, Scene | None]:
+    """Joint plots and the 3D view of a job's reachable positions (in file order), for the validate report."""
+    from .report import joint_plots, singularity_plot
+
+    if placed is None or not placed[1].any():
+        return [], None
+    q, found, labels, T = placed
+    qf = q[found]
+    lab = [lb for lb, ok in zip(labels, found, strict=True) if ok]
+    x = np.arange(len(qf), dtype=float)
+    lim = robot.limits
+    plots = joint_plots(x, qf, lim.lower, lim.upper, x_label="reachable position (file order)")
+    plots.append(
+        singularity_plot(x, np.degrees(np.abs(qf[:, 4])), math.degrees(cell.limits.singularity_margin),
+                         "|B| wrist angle [deg]", "reachable position (file order)", 1.0)
+    )  # fmt: skip
+    T_W_R = np.linalg.inv(cell.T_base_work)
+    scene = cell_scene(cell, qf, lab, waypoints_work=T_W_R @ T[found], robot=robot)
+    return plots, scene
+
+
+def place_job_positions(job: Any, cell: Any, robot: Any, notes: list[str]) -> tuple | None:
+    """The job's RECTAN robot positions (C, P) that this cell can place (BASE/ROBOT, or USER in the cell's
+    user frame), in file order, solved by IK with their RCONF.
+
+    Returns
+    -------
+    (q (K, 6) rad, found (K,) bool, labels (K,) list of str, T_base_tcp (K, 4, 4)) or None when none.
+    """
+    from .inform import rectan_to_poses
+
+    rows = [p for p in job.positions if p.kind in ("C", "P") and not p.is_pulse]
+    placeable = [
+        p
+        for p in rows
+        if p.postype in ("BASE", "ROBOT") or (p.postype == "USER" and p.user == cell.workpiece.user_frame)
+    ]
+    if len(placeable) < len(rows):
+        notes.append(
+            f"{len(rows) - len(placeable)} RECTAN position(s) in a frame the cell does not define (another user or "
+            "tool frame) were not placed in the cell"
+        )
+    if not placeable:
+        return None
+    T = rectan_to_poses([p.values[:6] for p in placeable])
+    user = np.array([p.postype == "USER" for p in placeable])
+    T[user] = cell.T_base_work @ T[user]
+    flags = np.array([(list(p.rconf or ()) + [0] * 6)[:6] for p in placeable], dtype=np.int64)
+    q, found = robot.ik_rconf(T, flags, tool=cell.tool.T_flange_tcp)
+    return q, found, [p.table_label() for p in placeable], T
+
+
+def _program_checks_for_job(
+    job: Any, cell: Any, robot: Any, placed: tuple | None, notes: list[str]
+) -> list[Check]:
+    """Reach, joint limits, wrist singularity and collision of the job's RECTAN robot positions in this
+    cell (``placed``: :func:`place_job_positions`), in the collision stage's scene (plan's build of it).
+    Positions in another user frame cannot be placed in the cell and are left out (noted)."""
+    from .plan import build_scene
+
+    if placed is None:
+        return []
+    q, found, label, _T = placed
+    checks: list[Check] = []
+    n_bad = int((~found).sum())
+    first_bad = label[int(np.flatnonzero(~found)[0])] if n_bad else ""
+    checks.append(
+        Check("reach", n_bad == 0, -float(n_bad) if n_bad else math.nan, "positions" if n_bad else "",
+              f"{len(label) - n_bad}/{len(label)} positions reachable with their RCONF by the cell's robot and tool",
+              first_bad)
+    )  # fmt: skip
+    if not found.any():
+        return checks
+    qf, lab = q[found], [lb for lb, ok in zip(label, found, strict=True) if ok]
+    lim = robot.limits
+    dist = np.minimum(qf - lim.lower, lim.upper - qf) - cell.limits.joint_limit_margin  # (K, 6) rad
+    k, j = np.unravel_index(int(np.argmin(dist)), dist.shape)
+    m = math.degrees(float(dist[k, j]))
+    checks.append(
+        Check(
+            "joint_limits",
+            m >= 0,
+            m,
+            "deg",
+            f"joint {robot.joint_names[j]} (beyond the {math.degrees(cell.limits.joint_limit_margin):.0f} deg margin)",
+            lab[k],
+        )
+    )
+    sing = np.abs(qf[:, 4]) - cell.limits.singularity_margin
+    k = int(np.argmin(sing))
+    m = math.degrees(float(sing[k]))
+    checks.append(
+        Check("singularity", m >= 0, m, "deg", f"|B| = {math.degrees(abs(qf[k, 4])):.1f} deg", lab[k])
+    )
+    scene, _body, nozzle = build_scene(cell, robot)
+    hit = np.asarray(scene.check(qf).collision, bool)  # contact, or a clearance pair under its margin
+    near = scene.distance(qf)
+    dist_m = np.asarray(near.distance, dtype=float)
+    # Each pair has its own requirement: the nozzle over the glass its stand-off, everything else the clearance.
+    pairs = [tuple(p) if p else ("?", "?") for p in near.pair]
+    lim = cell.limits
+    required = np.array(
+        [lim.nozzle_standoff if set(p) == {nozzle, "glass"} else lim.clearance for p in pairs]
+    )
+    margin = np.where(np.isfinite(dist_m), dist_m - required, np.inf)
+    k = int(np.argmin(margin)) if len(margin) else 0
+    checks.append(
+        Check("collision", not hit.any(), float(margin[k]) * 1e3, "mm",
+              f"{int((~hit).sum())}/{len(hit)} positions clear; tightest pair {pairs[k][0]} - {pairs[k][1]} at "
+              f"{dist_m[k] * 1e3:.1f} mm (required {required[k] * 1e3:.0f} mm)", lab[k])
+    )  # fmt: skip
+    notes.append(
+        "positions are checked where they are taught; the motions between them are not interpolated here"
+    )
+    return checks
+
+
+def _now() -> str:
+    import datetime as _dt
+
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
+# ---------------------------------------------------------------------------------------------- the cell
+#: A pose that shows the robot clear of the table: arm up, gun pointing down (rad).
+HOME_Q = np.radians([0.0, 0.0, 0.0, 0.0, -90.0, 0.0])
+ENV_COLORS = {"table": "#8b6f47", "fixture": "#5f6b78"}
+
+
+def _trimesh_to_scene(name: str, m: Any, color: str, opacity: float, T: np.ndarray) -> SceneMesh:
+    return SceneMesh(name, np.asarray(m.vertices), np.asarray(m.faces), color, opacity, T)
+
+
+def cell_meshes(cell: Any, glass_mesh: str | os.PathLike[str] | None = None) -> list[SceneMesh]:
+    """The static cell for the 3D view: environment objects (table, fixture, ...) and the glass, in the world."""
+    import trimesh
+
+    out = []
+    for obj in cell.environment:
+        color = ENV_COLORS.get(obj.name, "#7d8a96")
+        if obj.kind == "box":
+            m = trimesh.creation.box(extents=np.asarray(obj.size, dtype=float))
+        elif obj.kind == "cylinder":
+            m = trimesh.creation.cylinder(radius=obj.size[0], height=obj.size[1], sections=32)
+        elif obj.kind == "sphere":
+            m = trimesh.creation.icosphere(radius=obj.size[0], subdivisions=2)
+        else:
+            m = trimesh.load(obj.mesh, force="mesh")
+            m.apply_scale(obj.mesh_unit_m)
+        out.append(_trimesh_to_scene(obj.name, m, color, 1.0, obj.T_world_object))
+    mesh_path = glass_mesh or cell.workpiece.mesh
+    if mesh_path is not None:
+        m = trimesh.load(mesh_path, force="mesh")
+        m.apply_scale(cell.workpiece.mesh_unit_m)
+        out.append(_trimesh_to_scene("glass", m, "#7fb2d9", 0.55, cell.workpiece.T_world_work))
+    return out
+
+
+def tool_mesh(cell: Any) -> SceneMesh | None:
+    """The glue gun for the 3D view, in the flange frame (the cell's mesh, else the bundled gun)."""
+    import trimesh
+
+    if cell.tool.mesh is not None:
+        m = trimesh.load(cell.tool.mesh, force="mesh")
+        m.apply_scale(cell.tool.mesh_unit_m)
+        return _trimesh_to_scene("glue gun", m, TOOL_COLOR, 1.0, np.eye(4))
+    from .collision import Tool
+
+    gun = Tool.glue_gun()
+    parts = [trimesh.load(p, force="mesh") for p in (gun.body_mesh, gun.nozzle_mesh)]
+    m = trimesh.util.concatenate(parts)
+    m.apply_scale(gun.scale)
+    return _trimesh_to_scene("glue gun", m, TOOL_COLOR, 1.0, gun.T_flange_tool)
+
+
+def load_robot(cell: Any) -> Any:
+    """The cell's robot (the bundled HP6 or a URDF), with the cell's joint limit overrides."""
+    from .robot import Robot
+
+    robot = Robot.hp6() if cell.robot.model == "motoman_hp6" else Robot.from_urdf(cell.robot.urdf)
+    lim = cell.limits
+    if lim.joint_min is not None or lim.joint_max is not None or lim.joint_speed is not None:
+        robot.set_limits(lim.joint_min, lim.joint_max, lim.joint_speed)
+    return robot
+
+
+def cell_scene(
+    cell: Any,
+    q: np.ndarray | None = None,
+    labels: Sequence[str] | None = None,
+    beads_work: Sequence[np.ndarray] = (),
+    waypoints_work: np.ndarray | None = None,
+    robot: Any = None,
+    glass_mesh: str | os.PathLike[str] | None = None,
+) -> Scene:
+    """The cell's 3D view: robot at joint solutions ``q`` (K, 6) rad (default: a home pose), glass,
+    environment, bead paths and waypoint tool frames (given in the work frame W)."""
+    robot = robot or load_robot(cell)
+    q = HOME_Q[None] if q is None or len(q) == 0 else np.asarray(q, dtype=float)
+    T_FW = cell.workpiece.T_world_work
+    beads = [(T_FW[:3, :3] @ np.asarray(b, dtype=float).T).T + T_FW[:3, 3] for b in beads_work]
+    wps = None if waypoints_work is None else T_FW @ np.asarray(waypoints_work, dtype=float)
+    return robot_scene(
+        robot, q, cell.robot.T_world_base, cell.tool.T_flange_tcp, tool_mesh(cell), labels,
+        cell_meshes(cell, glass_mesh), beads, wps,
+    )  # fmt: skip
+
+
+def view_cell(
+    cell_path: str | os.PathLike[str] | None,
+    out: Path,
+    *,
+    dxf: str | None = None,
+    mesh: str | None = None,
+    job: str | os.PathLike[str] | None = None,
+) -> Path:
+    """Write the 3D view of a cell to ``out``: the robot at home, or posed at a job's positions (those the
+    cell can place: RECTAN in its user frame or the base frame), the glass and the bead path."""
+    from .cad import read_bead_path
+    from .cell import load_cell
+    from .report import write_report
+
+    if cell_path is not None:
+        require_file(cell_path, "cell file")
+    cell = load_cell(cell_path)
+    dxf = dxf or cell.workpiece.dxf
+    mesh = mesh or cell.workpiece.mesh
+    beads = []
+    notes = []
+    if dxf is not None or mesh is not None:
+        paths = read_bead_path(dxf=dxf, mesh=mesh, layer=cell.workpiece.bead_layer)
+        beads = [p.points for p in paths]
+    else:
+        notes.append("the cell names no DXF or glass mesh: no bead path shown")
+    q, labels, title = None, ["home"], f"Cell {cell.name}"
+    if job is not None:
+        from .inform import parse_job
+        from .plan import robot_for_cell
+
+        parsed = parse_job(require_file(job, "job file"))
+        placed = place_job_positions(parsed, cell, robot_for_cell(cell), notes)
+        title = f"Job {parsed.name} in cell {cell.name}"
+        if placed is None or not placed[1].any():
+            notes.append(
+                "no position of the job can be placed and reached in this cell: the robot is shown at home"
+            )
+        else:
+            qj, found, lab, _T = placed
+            q, labels = qj[found], [lb for lb, ok in zip(lab, found, strict=True) if ok]
+            if not found.all():
+                notes.append(f"{int((~found).sum())} position(s) unreachable with their RCONF are not shown")
+    scene = cell_scene(cell, q, labels, beads_work=beads, glass_mesh=mesh)
+    return write_report(ReportData(title, notes=notes, scene=scene), out, view_only=True)
+
+
+# ---------------------------------------------------------------------------------------------- run
+RUN_STAGES = ("cell", "recording", "CAD path", "skill transfer", "planning", "job", "report")
+DEMO_STAGES = ("simulate inputs", *RUN_STAGES)
+
+
+def _aggregate_checks(checks: Sequence[Any]) -> list[Check]:
+    """One report check per check name: its worst instance (smallest margin), with pass counts."""
+    out: list[Check] = []
+    for name in dict.fromkeys(c.name for c in checks):
+        cs = [c for c in checks if c.name == name]
+        bad = [c for c in cs if not c.passed]
+        worst = min(bad or cs, key=lambda c: c.margin if math.isfinite(c.margin) else -math.inf)
+        count = f"{len(cs) - len(bad)}/{len(cs)} passed" if len(cs) > 1 else ""
+        detail = "; ".join(x for x in (count, worst.detail) if x)
+        out.append(Check(name, not bad, float(worst.margin), worst.unit, detail, worst.where))
+    return out
+
+
+def _waypoint_of(where: str) -> float:
+    import re
+
+    m = re.search(r"(?:waypoint|segment) (\d+)", where)
+    return float(m.group(1)) if m else math.nan
+
+
+def _check_series(checks: Sequence[Any], names: Sequence[str]) -> tuple[np.ndarray, np.ndarray] | None:
+    pts = [(_waypoint_of(c.where), c.margin) for c in checks if c.name in names and math.isfinite(c.margin)]
+    pts = [(x, m) for x, m in pts if math.isfinite(x)]
+    if not pts:
+        return None
+    a = np.asarray(sorted(pts), dtype=float)
+    return a[:, 0], a[:, 1]
+
+
+def demonstration_angles(demo: Any, tp: Any, cell: Any) -> list[tuple[np.ndarray, ...]]:
+    """Raw demonstrated work/travel angles (rad) per bead, per sample, at the sample's arclength (m), for
+    the report: composes the skill stage's registration, association and path-frame conventions.
+
+    Returns
+    -------
+    list of (s (n,), work (n,), travel (n,), sample_index (n,)), one per demonstrated bead.
+    """
+    from scipy.spatial.transform import Rotation
+
+    from . import skill
+
+    t = np.asarray(demo.t, dtype=float)
+    q = np.asarray(demo.quaternion, dtype=float)
+    good = np.isfinite(t) & np.isfinite(demo.position).all(axis=1) & (np.linalg.norm(q, axis=1) > 0.5)
+    rows = np.flatnonzero(good)
+    t, q = t[rows], q[rows]
+    p_sensor = np.asarray(demo.position, dtype=float)[rows]
+    R_src = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    p_src = p_sensor
+    T_MT = cell.tracker.T_marker_tip
+    if T_MT is not None:
+        p_src = p_sensor + R_src @ T_MT[:3, 3]
+        R_src = R_src @ T_MT[:3, :3]
+    reg = tp.registration
+    p_work = reg.tip_in_work(p_src, p_sensor)
+    R_work = reg.T_work_source[:3, :3] @ R_src
+    out = []
+    dense = [dp for dp, _prof, _T in tp.profiles]
+    paths = [dp.reversed() if info.reversed else dp for dp, info in zip(dense, tp.beads, strict=True)]
+    for a in skill.associate(t, p_work, paths, min_speed=cell.process.min_bead_speed):
+        dp = next(d for d, info in zip(dense, tp.beads, strict=True) if info.bead == a.bead)
+        _, tt, nn = dp.at(a.s)
+        R_P_T = np.swapaxes(skill.path_frames(tt, nn), 1, 2) @ R_work[a.sample_index]
+        work, travel, _spin = skill.matrix_to_angles(R_P_T)
+        out.append((a.s, work, travel, rows[a.sample_index]))
+    return out
+
+
+def build_report(
+    title: str,
+    cell: Any,
+    demo: Any,
+    beads: Sequence[Any],
+    tp: Any,
+    program: Any,
+    fidelity: Any,
+    facts: list,
+    notes: list[str],
+    robot: Any,
+) -> ReportData:
+    """Translate the stages' outputs into the report's plain data."""
+    from .report import angle_plots, clearance_plot, joint_plots, singularity_plot, speed_plot
+    from .report.model import Curve, Limit, Plot
+
+    checks = _aggregate_checks(program.checks)
+    raw = {}
+    try:
+        raw_list = demonstration_angles(demo, tp, cell)
+    except Exception as exc:  # the plot is informative only; say why it is missing
+        notes.append(f"raw demonstration angles not plotted: {exc}")
+        raw_list = []
+    if raw_list:
+        raw = {
+            "demonstration (raw)": tuple(np.concatenate([r[i] for r in raw_list]) for i in range(3)),
+        }
+    smooth = [(prof.s, prof.work, prof.travel, prof.speed) for _dp, prof, _T in tp.profiles]
+    on_bead = np.array([k == "bead" for k in program.kind])
+    s_prog = np.asarray(program.s, dtype=float)
+    prog_angles = np.asarray(tp.angles, dtype=float)
+    series = {
+        **raw,
+        "smoothed": tuple(np.concatenate([x[i] for x in smooth]) for i in range(3)) if smooth else None,
+        "program": (s_prog[on_bead], prog_angles[on_bead, 0], prog_angles[on_bead, 1])
+        if on_bead.any()
+        else None,
+    }
+    plots = angle_plots(series)
+    # Program speed: each MOVL's speed holds from its start waypoint to its end (a step profile).
+    sp = np.asarray(program.speed, dtype=float)
+    idx = np.flatnonzero(on_bead)
+    step_s = np.repeat(s_prog[idx], 2)[1:-1] if len(idx) > 1 else s_prog[idx]
+    step_v = np.repeat(sp[idx[1:]], 2) if len(idx) > 1 else sp[idx]
+    plots.append(
+        speed_plot(
+            {
+                "smoothed": (np.concatenate([x[0] for x in smooth]), np.concatenate([x[3] for x in smooth])) if smooth else None,
+                "program": (step_s, step_v) if len(idx) > 1 else None,
+            },
+            v_max=cell.limits.max_tcp_speed,
+        )
+    )  # fmt: skip
+    lim = robot.limits
+    x_wp = np.arange(len(program.q), dtype=float)
+    plots += joint_plots(x_wp, program.q, lim.lower, lim.upper, x_label="waypoint")
+    clr = _check_series(program.checks, ("clearance", "collision"))
+    plots.append(
+        clearance_plot(None, None, None)
+        if clr is None
+        else Plot("Clearance beyond the required margin", "waypoint", "clearance margin [mm]",
+                  [Curve("clearance margin", clr[0], clr[1] * 1e-3)], [Limit("required", 0.0, "lower")], y_scale=1e3)
+    )  # fmt: skip
+    B = np.degrees(np.abs(np.asarray(program.q, dtype=float)[:, 4])) if len(program.q) else None
+    plots.append(
+        singularity_plot(
+            x_wp, B, math.degrees(cell.limits.singularity_margin), "|B| wrist angle [deg]", "waypoint", 1.0
+        )
+    )
+    finite = np.isfinite(program.q).all(axis=1)
+    labels = [tp.where(i) for i in range(len(program.q))]
+    scene = cell_scene(
+        cell, np.asarray(program.q)[finite], [lab for lab, ok in zip(labels, finite, strict=True) if ok],
+        [b.points for b in beads], np.asarray(program.T_work_tcp)[finite], robot=robot,
+    )  # fmt: skip
+    notes = notes + list(tp.notes) + list(program.changes)
+    failures = [
+        Check(c.name, False, float(c.margin), c.unit, c.detail, c.where)
+        for c in program.checks
+        if not c.passed
+    ]
+    return ReportData(title, checks, facts, notes, plots, scene, _now(), failures)
+
+
+def _with_parts(main_job: Path) -> list[Path]:
+    """The parts a main job calls (written next to it when the program was split), then the main job."""
+    from .inform import parse_job
+
+    calls = [ins.job for ins in parse_job(main_job).instructions if getattr(ins, "op", "") == "call"]
+    parts = [main_job.parent / f"{c}.JBI" for c in calls]
+    return [p for p in parts if p.is_file()] + [main_job]
+
+
+def run_pipeline(
+    recording: str | os.PathLike[str],
+    cell_path: str | os.PathLike[str] | None,
+    out_dir: Path,
+    *,
+    dxf: str | os.PathLike[str] | None = None,
+    mesh: str | os.PathLike[str] | None = None,
+    calibration: str | os.PathLike[str] | None = None,
+    ground_truth: str | os.PathLike[str] | None = None,
+    sensor: int | None = None,
+    force: bool = False,
+    progress: Progress | None = None,
+    title: str | None = None,
+    extra_facts: Sequence[tuple[str, str]] = (),
+) -> Outcome:
+    """The whole pipeline on a user's data: recording + CAD + cell -> job, report.html, summary.json.
+
+    The job is written only when every check passes (or ``force``: then its comments list the failures).
+    """
+    import dataclasses
+
+    from . import plan, skill
+    from .cad import read_bead_path
+    from .calibrate import Calibration
+    from .capture import read_recording
+    from .cell import load_cell
+
+    rec = require_file(recording, "recording")
+    for p, what in (
+        (cell_path, "cell file"),
+        (dxf, "DXF"),
+        (mesh, "glass mesh"),
+        (calibration, "calibration"),
+    ):
+        require_file(p, what)
+    progress = progress or Progress(RUN_STAGES, enabled=False)
+    notes: list[str] = []
+    with progress.stage("cell"):
+        cell = load_cell(cell_path)
+        robot = plan.robot_for_cell(cell)
+        cal = Calibration.load(calibration) if calibration is not None else None
+        T_work_source = None
+        if cal is not None:
+            if cal.T_marker_tip is not None:
+                cell = cell.replace(tracker=dataclasses.replace(cell.tracker, T_marker_tip=cal.T_marker_tip))
+            T_work_source = cal.T_work_source
+    with progress.stage("recording"):
+        demos = read_recording(rec)
+        if sensor is not None:
+            demos = [d for d in demos if d.sensor == sensor]
+            if not demos:
+                raise InputError(f"no sensor {sensor} in the recording", path=rec, field="--sensor")
+        # The gun's sensor is the one that travels (a second sensor, if any, is a static reference).
+        demo = max(demos, key=lambda d: float(np.nansum(np.linalg.norm(np.diff(d.position, axis=0), axis=1))))
+        if len(demos) > 1:
+            notes.append(f"sensor {demo.sensor} used (it moved the most of {len(demos)} sensors)")
+        notes += [
+            f"recording: {i.message} ({i.action})" for i in demo.issues if i.sensor in (None, demo.sensor)
+        ]
+        if demo.units_method != "declared":
+            notes.append(f"recording units {demo.units}: {demo.units_reason}")
+    with progress.stage("CAD path"):
+        dxf = dxf or cell.workpiece.dxf
+        mesh = mesh or cell.workpiece.mesh
+        beads = read_bead_path(
+            dxf=dxf, mesh=mesh, layer=cell.workpiece.bead_layer, mesh_units=cell.workpiece.mesh_unit_m
+        )
+    with progress.stage("skill transfer"):
+        tp = skill.transfer_skill(demo, beads, cell, T_work_source)
+    with progress.stage("planning"):
+        program = plan.plan_program(tp, cell, robot=robot)
+    fidelity = None
+    if ground_truth is not None:
+        from scipy.spatial.transform import Rotation
+
+        from .capture.simulate import load_ground_truth
+
+        gt = load_ground_truth(ground_truth)
+        R_true = Rotation.from_quat(np.asarray(gt.gun_quaternion)[:, [1, 2, 3, 0]]).as_matrix()
+        # Scored while the worker moves along the path (simulator phase 2), not in the start and end pauses.
+        moving = np.asarray(gt.phase) == 2
+        f = plan.score_fidelity(program, gt.tip_position, R_true, gt.tcp_speed, moving,
+                                T_work_source_true=np.linalg.inv(gt.T_source_work), robot=robot)  # fmt: skip
+        fidelity = Fidelity(f.position_max_mm, f.orientation_rms_deg, f.orientation_max_deg, f.speed_rms_pct,
+                            extra=dict(f.as_dict()))  # fmt: skip
+    job_path, extra_jobs = None, []
+    with progress.stage("job"):
+        name = cell.controller.job_name
+        if program.passed or force:
+            from .report.html import readable_by_all
+
+            # Files written, main job last (parts called from it when the program exceeds the controller's
+            # points per job).
+            result = plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
+            written = (
+                [Path(p) for p in result] if isinstance(result, (list, tuple)) else _with_parts(Path(result))
+            )
+            for p in written:
+                readable_by_all(p)
+            job_path, extra_jobs = written[-1], written[:-1]
+            if not program.passed:
+                notes.append(f"the job was written although {len(program.failures)} checks failed (--force)")
+        else:
+            notes.append("no job written: the program fails checks (see above); --force writes it anyway")
+            stale = out_dir / f"{name}.JBI"
+            if stale.exists():
+                # A job left from an earlier run must not pass for this program's: set it aside.
+                aside = stale.with_name(stale.name + ".previous")
+                os.replace(stale, aside)
+                notes.append(
+                    f"an earlier {stale.name} in {out_dir} was renamed {aside.name}: it is not this program"
+                )
+    facts = [
+        ("recording", f"{rec} ({demo.format}, sensor {demo.sensor}, {len(demo.t)} samples at {demo.rate_hz:g} Hz)"),
+        ("cell", str(cell.path or "bundled example cell")),
+        ("beads", ", ".join(f"{b.length * 1e3:.0f} mm" + (" closed" if b.closed else "") for b in beads)),
+        ("waypoints", str(len(program))),
+        ("registration", f"{tp.registration.method}, lateral residual {tp.registration.residual_xy_rms * 1e3:.2f} mm RMS"),
+        ("job", str(job_path) if job_path else "not written"),
+        *extra_facts,
+    ]  # fmt: skip
+    if fidelity is not None:
+        facts.append(("fidelity (vs ground truth)",
+                      f"position max {fidelity.position_max_mm:.3f} mm, orientation RMS {fidelity.orientation_rms_deg:.2f} deg "
+                      f"/ max {fidelity.orientation_max_deg:.2f} deg (nozzle axis {fidelity.extra.get('axis_rms_deg', math.nan):.2f} "
+                      f"/ {fidelity.extra.get('axis_max_deg', math.nan):.2f} deg), speed RMS {fidelity.speed_rms_pct:.2f} %, "
+                      f"registration {fidelity.extra.get('registration_mm', math.nan):.2f} mm / "
+                      f"{fidelity.extra.get('registration_deg', math.nan):.2f} deg"))  # fmt: skip
+    with progress.stage("report"):
+        data = build_report(title or f"Gluing job {cell.controller.job_name}", cell, demo, beads, tp, program,
+                            fidelity, facts, notes, robot)  # fmt: skip
+        outcome = Outcome(data, job=job_path, extra_jobs=extra_jobs, fidelity=fidelity,
+                          facts={"command": "run", "waypoints": len(program), "planning_timings_s": program.timings,
+                                 "stage_timings_s": progress.timings})  # fmt: skip
+        write_outputs(outcome, out_dir)
+        from .report import write_report
+
+        write_report(data, out_dir / "view.html", view_only=True)
+    return outcome
+
+
+# ---------------------------------------------------------------------------------------------- demo
+#: Where the demo's tracker source really stands, relative to the cell's nominal source pose: a few cm
+#: and degrees off, as on a real bench, so the automatic registration has something to find.
+DEMO_SOURCE_ERROR = ((0.02, -0.015, 0.01), (0.0, 0.0, 3.0))  # m, deg (rx, ry, rz)
+
+
+def prepare_demo_inputs(in_dir: Path, seed: int = 1) -> dict[str, Path]:
+    """Simulate the bundled example's inputs into ``in_dir``: a pivot-calibration recording and its
+    calibration, and a worker's LIBERTY recording on the example window (with the ground truth).
+
+    Returns the files: ``pivot``, ``calibration``, ``recording``, ``truth``.
+    """
+    from .cad import read_bead_path
+    from .calibrate import Calibration, pivot_calibration
+    from .capture import read_recording
+    from .capture.simulate import default_T_marker_tip, simulate_demonstration, simulate_pivot
+    from .capture.writers import write_binary
+    from .cell import load_cell, pose_matrix
+
+    cell = load_cell(None)
+    in_dir.mkdir(parents=True, exist_ok=True)
+    # 1. Pivot calibration of the gun's tracker sensor, as a worker does before demonstrating.
+    T_MT = default_T_marker_tip()
+    pivot_file = in_dir / "pivot.bin"
+    write_binary(pivot_file, simulate_pivot(T_MT, seed=seed))
+    pivot_demo = read_recording(pivot_file)[0]
+    res = pivot_calibration(pivot_demo.transforms()[pivot_demo.valid])
+    # Pivoting finds the tip offset but cannot see the sensor's rotation on the gun: that comes from the
+    # sensor bracket's drawing (a design value of the gun, like the TCP's rotation on the flange).
+    cal = Calibration(
+        T_marker_tip=res.T_marker_tip(R_marker_tip=T_MT[:3, :3]),
+        pivot={"sensor": pivot_demo.sensor, **res.to_dict()},
+        notes=["tip offset from pivot calibration; sensor rotation on the gun from the bracket's drawing"],
+    )
+    cal_file = in_dir / "calibration.json"
+    cal.save(cal_file)
+    # 2. The worker's demonstration on the example window, recorded by the tracker (binary stream).
+    beads = read_bead_path(dxf=cell.workpiece.dxf, mesh=cell.workpiece.mesh, layer=cell.workpiece.bead_layer,
+                           mesh_units=cell.workpiece.mesh_unit_m)  # fmt: skip
+    bead = beads[0]
+    (dx, dy, dz), rpy = DEMO_SOURCE_ERROR
+    T_FS = cell.tracker.T_world_source @ pose_matrix([dx, dy, dz], np.radians(rpy))
+    T_SW = np.linalg.inv(T_FS) @ cell.workpiece.T_world_work
+    sim = simulate_demonstration(bead.points, bead.normals, closed=bead.closed, seed=seed, T_source_work=T_SW,
+                                 T_marker_tip=T_MT)  # fmt: skip
+    files = sim.write(in_dir, formats=("bin",), stem="demonstration")
+    return {
+        "pivot": pivot_file,
+        "calibration": cal_file,
+        "recording": files["bin"],
+        "truth": files["truth_json"],
+    }
+
+
+def run_demo(out_dir: Path, progress: Progress | None = None, seed: int = 1) -> Outcome:
+    """``hp6glue demo``: the whole pipeline on the bundled example (simulated inputs in ``out_dir/input``)."""
+    progress = progress or Progress(DEMO_STAGES, enabled=False)
+    with progress.stage("simulate inputs"):
+        inputs = prepare_demo_inputs(out_dir / "input", seed=seed)
+    outcome = run_pipeline(
+        inputs["recording"], None, out_dir, calibration=inputs["calibration"], ground_truth=inputs["truth"],
+        progress=progress, title="hp6glue demo: the example rear side window",
+        extra_facts=[("inputs", f"simulated pivot calibration and demonstration in {out_dir / 'input'} (seed {seed})")],
+    )  # fmt: skip
+    outcome.facts["command"] = "demo"
+    outcome.facts["inputs"] = {k: str(v) for k, v in inputs.items()}
+    write_outputs(outcome, out_dir)
+    return outcome
