@@ -31,6 +31,9 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w", **open_kwargs) -
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
+        # mkstemp makes a private (0600) file; give the result the mode a plain open() would have given it:
+        # the replaced file's mode, or 0666 less the umask for a new file.
+        os.chmod(tmp, _final_mode(target))
         with os.fdopen(fd, mode, **open_kwargs) as f:
             yield f
             f.flush()
@@ -40,3 +43,12 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w", **open_kwargs) -
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _final_mode(target: Path) -> int:
+    try:
+        return target.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask

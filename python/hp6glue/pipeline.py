@@ -215,9 +215,6 @@ def write_outputs(outcome: Outcome, out_dir: Path, *, report_name: str = "report
     with atomic_write(outcome.summary_path, "w", encoding="utf-8") as f:
         json.dump(outcome.summary(), f, indent=2)
         f.write("\n")
-    from .report.html import readable_by_all
-
-    readable_by_all(outcome.summary_path)
     return outcome
 
 
@@ -882,16 +879,12 @@ def run_pipeline(
     with progress.stage("job"):
         name = cell.controller.job_name
         if program.passed or force:
-            from .report.html import readable_by_all
-
             # Files written, main job last (parts called from it when the program exceeds the controller's
             # points per job).
             result = plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
             written = (
                 [Path(p) for p in result] if isinstance(result, (list, tuple)) else _with_parts(Path(result))
             )
-            for p in written:
-                readable_by_all(p)
             job_path, extra_jobs = written[-1], written[:-1]
             if not program.passed:
                 notes.append(f"the job was written although {len(program.failures)} checks failed (--force)")

@@ -418,7 +418,7 @@ def plan_program(
         rconf[good] = np.asarray(robot.rconf(q[good]), dtype=np.int8)
         bead_rows = [k for k in range(M) if good[k] and tp.kind[k] != "approach"]
         if bead_rows:
-            flags = {tuple(rconf[k, :3]) for k in bead_rows}
+            flags = {tuple(rconf[k, :3].tolist()) for k in bead_rows}
             checks.append(
                 Check(
                     "configuration",

@@ -173,13 +173,4 @@ def write_report(data: ReportData, path: str | os.PathLike[str], *, view_only: b
     target = Path(path)
     with atomic_write(target, "w", encoding="utf-8", newline="\n") as f:
         f.write(html)
-    readable_by_all(target)
     return target
-
-
-def readable_by_all(path: Path) -> None:
-    """Give a written output the usual permissions (0666 less the umask): atomic_write's temporary file
-    is private (0600), and a report is meant to be opened and shared."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
