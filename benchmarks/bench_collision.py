@@ -116,33 +116,12 @@ def bead_path(n: int = 2000, inset: float = 0.02, corner: float = 0.04) -> tuple
 
 
 def solve_ik(scene: Scene, T_tip: np.ndarray) -> np.ndarray:
-    """Joint path for the tip positions and nozzle axes: damped Gauss-Newton on batched FK with a
-    finite-difference Jacobian, seeded along the path (a stand-in for the kinematics stage's IK).
-    The nozzle is round: only the tool axis is constrained, the spin follows the seed."""
-    robot = scene.robot
-    T_E_T = scene.tool.T_flange_tip
-    lo, hi = robot.limits.lower, robot.limits.upper
-    out = np.empty((len(T_tip), 6))
-    h = 1e-7
-
-    def residual(T, target):
-        return np.concatenate([T[..., :3, 3] - target[:3, 3], 0.1 * (T[..., :3, 2] - target[:3, 2])], axis=-1)
-
-    q = None
-    for i, target in enumerate(T_tip):
-        if q is None:  # a first seed above the start point, nozzle down
-            q = np.array([np.arctan2(target[1, 3], target[0, 3]), 0.3, 0.0, 0.0, -np.pi / 2 + 0.3, 0.0])
-        for _ in range(50):
-            X = np.vstack([q, q + h * np.eye(6)])
-            r = residual(robot.fk(X) @ T_E_T, target)
-            if np.linalg.norm(r[0]) < 1e-9:
-                break
-            J = (r[1:] - r[0]).T / h
-            q = q - np.linalg.solve(J.T @ J + 1e-9 * np.eye(6), J.T @ r[0])
-        if np.linalg.norm(r[0]) > 1e-7 or (q < lo).any() or (q > hi).any():
-            raise RuntimeError(f"IK failed at waypoint {i}: residual {np.linalg.norm(r[0]):.2e}, q {q}")
-        out[i] = q
-    return out
+    """Joint path for the tool poses from the kinematics stage's path IK (one branch, spin free about
+    the round nozzle's axis, as planning does)."""
+    res = scene.robot.path_ik(T_tip, tool=scene.tool.T_flange_tip, spin_range=(-np.pi / 2, np.pi / 2))
+    if res.first_failure is not None:
+        raise RuntimeError(f"path IK failed at waypoint {res.first_failure}: {res.message}")
+    return res.q
 
 
 def rate(fn, n_items: int, repeat: int = 5) -> tuple[float, float, float]:
