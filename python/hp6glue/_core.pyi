@@ -121,6 +121,7 @@ def kin_pulses_to_joints(pulses: ArrayLike, pulses_per_deg: list[float], zero_pu
 def kin_pulse_config_from_rc1g(
     text: str, axes: int = 6, source: str = "RC1G"
 ) -> tuple[list[float], list[float]]: ...
+
 # mesh.hpp, collision.hpp (m; poses (4, 4) T_frame_body; queries release the GIL)
 _I = NDArray[np.int32]
 

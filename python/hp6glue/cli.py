@@ -25,7 +25,16 @@ EXIT_BAD_INPUT = 2
 EXIT_TRANSFER_FAILED = 3
 
 # Subcommand modules under hp6glue.commands, in the order --help lists them.
-COMMAND_MODULES: tuple[str, ...] = ("demo", "run", "validate", "view", "inspect", "calibrate", "job", "transfer")
+COMMAND_MODULES: tuple[str, ...] = (
+    "demo",
+    "run",
+    "validate",
+    "view",
+    "inspect",
+    "calibrate",
+    "job",
+    "transfer",
+)
 
 
 class _Parser(argparse.ArgumentParser):
