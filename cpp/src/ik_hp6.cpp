@@ -15,6 +15,7 @@
 
 namespace hp6glue {
 
+using detail::atan2_fast;
 using detail::wrap_pi;
 
 namespace {
@@ -50,7 +51,7 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
     c1 = c.x() / rho;
     s1 = c.y() / rho;
   }
-  const double t1f = std::atan2(s1, c1);
+  const double t1f = atan2_fast(s1, c1);
   int count = 0;
   for (int sh = 0; sh < 2; ++sh) {
     const double ct1 = sh ? -c1 : c1, st1 = sh ? -s1 : s1;
@@ -61,7 +62,7 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
     const bool reach = D2 > 0 && std::abs(s) <= 1 + 1e-12;
     s = std::clamp(s, -1.0, 1.0);
     const double cg_abs = std::sqrt(std::max(0.0, 1 - s * s));
-    const double g1 = std::asin(s);
+    const double g1 = atan2_fast(s, cg_abs);  // asin(s), consistent with the (s, cg) pair used for t2
     const double elbow_dist = M_PI / 2 - std::abs(g1);
     // Rz(t1)^T R06: rows of the arm rotation applied once per shoulder.
     Eigen::Matrix3d Rz1T;
@@ -81,7 +82,7 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
       const double gamma = el ? M_PI - g1 : g1;
       const double A = A2 + L * sg, B = L * cg;
       const double ys = A * x - B * z, xs = B * x + A * z;
-      const double t2p = std::atan2(ys, xs);
+      const double t2p = atan2_fast(ys, xs);
       const double t2 = t2p - alpha_u;
       const double t3 = psi + alpha_u - gamma;
       // cos / sin of phi = t2 + t3 = t2p - gamma + psi, without trigonometric calls.
@@ -97,22 +98,22 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
       const double sb = std::sqrt(M(1, 0) * M(1, 0) + M(2, 0) * M(2, 0));
       double a, bb, cc;
       if (sb > kSingularEps) {
-        bb = std::atan2(sb, M(0, 0));
-        a = std::atan2(M(1, 0), -M(2, 0));
+        bb = atan2_fast(sb, M(0, 0));
+        a = atan2_fast(M(1, 0), -M(2, 0));
         // t6 from Rx(t6) = Ry(-t5) Rx(-t4) M rather than atan2(M01, M02): near B = 0 those two entries are
         // O(sin B) and t4 + t6 would lose accuracy; the lower-right block stays O(1).
         const double ca = -M(2, 0) / sb, sa = M(1, 0) / sb, cbv = M(0, 0);
         const double n11 = ca * M(1, 1) + sa * M(2, 1);
         const double n21 = sb * M(0, 1) + cbv * (-sa * M(1, 1) + ca * M(2, 1));
-        cc = std::atan2(n21, n11);
+        cc = atan2_fast(n21, n11);
       } else if (M(0, 0) > 0) {  // B = 0: only t4 + t6 is defined; put it all in t6
         bb = 0;
         a = 0;
-        cc = std::atan2(M(2, 1), M(1, 1));
+        cc = atan2_fast(M(2, 1), M(1, 1));
       } else {  // B = pi
         bb = M_PI;
         a = 0;
-        cc = -std::atan2(M(2, 1), M(1, 1));
+        cc = -atan2_fast(M(2, 1), M(1, 1));
       }
       const double wrist_dist = std::min(std::abs(bb), M_PI - std::abs(bb));
       const double th[2][6] = {{t1, t2, t3, a, bb, cc}, {t1, t2, t3, a + M_PI, -bb, cc + M_PI}};
