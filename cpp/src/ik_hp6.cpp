@@ -64,10 +64,10 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
     const double cg_abs = std::sqrt(std::max(0.0, 1 - s * s));
     const double g1 = atan2_fast(s, cg_abs);  // asin(s), consistent with the (s, cg) pair used for t2
     const double elbow_dist = M_PI / 2 - std::abs(g1);
-    // Rz(t1)^T R06: rows of the arm rotation applied once per shoulder.
-    Eigen::Matrix3d Rz1T;
-    Rz1T << ct1, st1, 0, -st1, ct1, 0, 0, 0, 1;
-    const Eigen::Matrix3d P = Rz1T * R06;
+    // Rz(t1)^T R06, columns 0 and 1 only (the X-Y-X decomposition below never reads column 2).
+    const double P00 = ct1 * R06(0, 0) + st1 * R06(1, 0), P01 = ct1 * R06(0, 1) + st1 * R06(1, 1);
+    const double P10 = ct1 * R06(1, 0) - st1 * R06(0, 0), P11 = ct1 * R06(1, 1) - st1 * R06(0, 1);
+    const double P20 = R06(2, 0), P21 = R06(2, 1);
     for (int el = 0; el < 2; ++el) {
       const int b0 = 4 * sh + 2 * el;
       if (!reach) {
@@ -90,37 +90,41 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
       const double c2p = nrm > 0 ? xs / nrm : 1.0, s2p = nrm > 0 ? ys / nrm : 0.0;
       const double cb = c2p * cg + s2p * sg, sbeta = s2p * cg - c2p * sg;
       const double cp = cb * cpsi - sbeta * spsi, sp = sbeta * cpsi + cb * spsi;
-      // M = Ry(phi)^T P
-      Eigen::Matrix3d M;
-      M.row(0) = cp * P.row(0) - sp * P.row(2);
-      M.row(1) = P.row(1);
-      M.row(2) = sp * P.row(0) + cp * P.row(2);
-      const double sb = std::sqrt(M(1, 0) * M(1, 0) + M(2, 0) * M(2, 0));
+      // M = Ry(phi)^T P, columns 0 and 1 (row 1 of M is row 1 of P)
+      const double M00 = cp * P00 - sp * P20, M01 = cp * P01 - sp * P21;
+      const double M10 = P10, M11 = P11;
+      const double M20 = sp * P00 + cp * P20, M21 = sp * P01 + cp * P21;
+      const double sb = std::sqrt(M10 * M10 + M20 * M20);
       double a, bb, cc;
       if (sb > kSingularEps) {
-        bb = atan2_fast(sb, M(0, 0));
-        a = atan2_fast(M(1, 0), -M(2, 0));
+        bb = atan2_fast(sb, M00);
+        a = atan2_fast(M10, -M20);
         // t6 from Rx(t6) = Ry(-t5) Rx(-t4) M rather than atan2(M01, M02): near B = 0 those two entries are
         // O(sin B) and t4 + t6 would lose accuracy; the lower-right block stays O(1).
-        const double ca = -M(2, 0) / sb, sa = M(1, 0) / sb, cbv = M(0, 0);
-        const double n11 = ca * M(1, 1) + sa * M(2, 1);
-        const double n21 = sb * M(0, 1) + cbv * (-sa * M(1, 1) + ca * M(2, 1));
+        const double ca = -M20 / sb, sa = M10 / sb, cbv = M00;
+        const double n11 = ca * M11 + sa * M21;
+        const double n21 = sb * M01 + cbv * (-sa * M11 + ca * M21);
         cc = atan2_fast(n21, n11);
-      } else if (M(0, 0) > 0) {  // B = 0: only t4 + t6 is defined; put it all in t6
+      } else if (M00 > 0) {  // B = 0: only t4 + t6 is defined; put it all in t6
         bb = 0;
         a = 0;
-        cc = atan2_fast(M(2, 1), M(1, 1));
+        cc = atan2_fast(M21, M11);
       } else {  // B = pi
         bb = M_PI;
         a = 0;
-        cc = -atan2_fast(M(2, 1), M(1, 1));
+        cc = -atan2_fast(M21, M11);
       }
       const double wrist_dist = std::min(std::abs(bb), M_PI - std::abs(bb));
-      const double th[2][6] = {{t1, t2, t3, a, bb, cc}, {t1, t2, t3, a + M_PI, -bb, cc + M_PI}};
+      // The arm joints are shared by the two wrist solutions: wrap them once.
+      const double q1 = g.sign[0] * wrap_pi(t1), q2 = g.sign[1] * wrap_pi(t2), q3 = g.sign[2] * wrap_pi(t3);
+      const double th[2][3] = {{a, bb, cc}, {a + M_PI, -bb, cc + M_PI}};
       for (int w = 0; w < 2; ++w) {
         const int b = b0 + w;
         exists[b] = true;
-        for (int i = 0; i < 6; ++i) q[b][i] = g.sign[i] * wrap_pi(th[w][i]);
+        q[b][0] = q1;
+        q[b][1] = q2;
+        q[b][2] = q3;
+        for (int i = 0; i < 3; ++i) q[b][3 + i] = g.sign[3 + i] * wrap_pi(th[w][i]);
         sing[b][0] = wrist_dist;
         sing[b][1] = rho;
         sing[b][2] = elbow_dist;
@@ -139,6 +143,13 @@ void ik_closed_form(const RobotModel& model, const ArmGeometry& g, const double*
   const std::size_t K = 8 * A;
   const bool has_tool = T_tip_tool != nullptr;
   const Eigen::Isometry3d Ti = has_tool ? detail::load_pose(T_tip_tool).inverse() : Eigen::Isometry3d::Identity();
+  // Local copies: stores into the output arrays could alias the model's limits as far as the compiler knows.
+  double lower[6], upper[6];
+  for (int i = 0; i < 6; ++i) lower[i] = lim[i].lower, upper[i] = lim[i].upper;
+  const int n_turns = static_cast<int>(tj.size());
+  int turn_joint[8] = {};
+  for (int j = 0; j < n_turns && j < 8; ++j) turn_joint[j] = tj[j];
+  const IkOutput o = out;
   double qb[8][6], sing[8][3];
   bool ex[8];
   for (std::size_t k = 0; k < n; ++k) {
@@ -147,34 +158,38 @@ void ik_closed_form(const RobotModel& model, const ArmGeometry& g, const double*
     ik_branches(g, target, qb, ex, sing);
     bool any_exists = false, any_valid = false;
     for (int b = 0; b < 8; ++b) {
+      const bool e = ex[b];
+      any_exists = any_exists || e;
       for (std::size_t a = 0; a < A; ++a) {
         const std::size_t slot = k * K + b * A + a;
         double qs[6];
         for (int i = 0; i < 6; ++i) qs[i] = qb[b][i];
-        if (ex[b])
-          for (std::size_t j = 0; j < tj.size(); ++j)
-            if (a >> j & 1) qs[tj[j]] -= qs[tj[j]] > 0 ? 2 * M_PI : -2 * M_PI;
-        double margin = std::numeric_limits<double>::infinity();
-        if (ex[b])
-          for (int i = 0; i < 6; ++i) margin = std::min({margin, qs[i] - lim[i].lower, lim[i].upper - qs[i]});
-        const bool valid = ex[b] && margin >= -kLimitTolerance;
-        any_exists = any_exists || ex[b];
+        if (e)
+          for (int j = 0; j < n_turns; ++j)
+            if (a >> j & 1) qs[turn_joint[j]] -= qs[turn_joint[j]] > 0 ? 2 * M_PI : -2 * M_PI;
+        double margin = kNaN;
+        bool valid = false;
+        if (e) {
+          margin = std::numeric_limits<double>::infinity();
+          for (int i = 0; i < 6; ++i) margin = std::min(margin, std::min(qs[i] - lower[i], upper[i] - qs[i]));
+          valid = margin >= -kLimitTolerance;
+        }
         any_valid = any_valid || valid;
-        if (out.q)
-          for (int i = 0; i < 6; ++i) out.q[slot * 6 + i] = qs[i];
-        if (out.exists) out.exists[slot] = ex[b];
-        if (out.valid) out.valid[slot] = valid;
-        if (out.limit_margin) out.limit_margin[slot] = ex[b] ? margin : kNaN;
-        if (out.wrist_sing) out.wrist_sing[slot] = sing[b][0];
-        if (out.shoulder_sing) out.shoulder_sing[slot] = sing[b][1];
-        if (out.elbow_sing) out.elbow_sing[slot] = sing[b][2];
-        if (out.solver) out.solver[slot] = static_cast<std::uint8_t>(ex[b] ? IkSolver::ClosedForm : IkSolver::None);
+        if (o.q)
+          for (int i = 0; i < 6; ++i) o.q[slot * 6 + i] = qs[i];
+        if (o.exists) o.exists[slot] = e;
+        if (o.valid) o.valid[slot] = valid;
+        if (o.limit_margin) o.limit_margin[slot] = margin;
+        if (o.wrist_sing) o.wrist_sing[slot] = sing[b][0];
+        if (o.shoulder_sing) o.shoulder_sing[slot] = sing[b][1];
+        if (o.elbow_sing) o.elbow_sing[slot] = sing[b][2];
+        if (o.solver) o.solver[slot] = static_cast<std::uint8_t>(e ? IkSolver::ClosedForm : IkSolver::None);
       }
     }
-    if (out.status)
-      out.status[k] = static_cast<std::uint8_t>(any_valid    ? IkStatus::Ok
-                                                : any_exists ? IkStatus::OutOfLimits
-                                                             : IkStatus::Unreachable);
+    if (o.status)
+      o.status[k] = static_cast<std::uint8_t>(any_valid    ? IkStatus::Ok
+                                              : any_exists ? IkStatus::OutOfLimits
+                                                           : IkStatus::Unreachable);
   }
 }
 
