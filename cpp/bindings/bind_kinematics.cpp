@@ -6,7 +6,12 @@
 #include <pybind11/stl.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <mutex>
+#include <new>
 #include <optional>
+#include <vector>
 
 #include "hp6glue/kinematics.hpp"
 #include "hp6glue/robot_model.hpp"
@@ -32,6 +37,77 @@ std::size_t check_q(const RobotModel& m, const CArray& q, const char* name = "q"
 }
 
 using U8Array = py::array_t<std::uint8_t>;
+
+// Recycles the large output buffers of the closed-form IK between calls. A fresh array of more than
+// 128 kB is a new mmap that page-faults (and is zeroed by the kernel) on first touch: for 2000-pose
+// chunks that cost ~0.07 us per pose with K = 8 and ~0.27 us with K = 32, as much as a quarter of the
+// solve. A recycled buffer is already mapped. The pool keeps at most kMaxBuffers buffers, kMaxHeld bytes.
+class BufferPool {
+ public:
+  static constexpr std::size_t kMinBytes = 64 * 1024, kMaxHeld = 64u << 20, kMaxBuffers = 32;
+  static BufferPool& instance() {
+    static BufferPool* pool = new BufferPool;  // never destroyed: arrays may outlive static destruction
+    return *pool;
+  }
+  void* acquire(std::size_t bytes) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (std::size_t i = 0; i < free_.size(); ++i)
+        if (free_[i].bytes == bytes) {
+          void* p = free_[i].ptr;
+          held_ -= bytes;
+          free_[i] = free_.back();
+          free_.pop_back();
+          return p;
+        }
+    }
+    void* p = std::malloc(bytes);
+    if (!p) throw std::bad_alloc();
+    return p;
+  }
+  void release(void* p, std::size_t bytes) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (held_ + bytes <= kMaxHeld && free_.size() < kMaxBuffers) {
+        free_.push_back({p, bytes});
+        held_ += bytes;
+        return;
+      }
+    }
+    std::free(p);
+  }
+
+ private:
+  struct Block {
+    void* ptr;
+    std::size_t bytes;
+  };
+  std::mutex mutex_;
+  std::vector<Block> free_;
+  std::size_t held_ = 0;
+};
+
+/// An uninitialised C-contiguous array; large ones come from (and return to) the BufferPool.
+template <class T>
+py::array_t<T> pooled_array(const std::vector<py::ssize_t>& shape) {
+  std::size_t count = 1;
+  for (auto d : shape) count *= static_cast<std::size_t>(d);
+  const std::size_t bytes = count * sizeof(T);
+  if (bytes < BufferPool::kMinBytes) return py::array_t<T>(shape);
+  struct Owner {
+    void* ptr;
+    std::size_t bytes;
+  };
+  auto owner = std::make_unique<Owner>(Owner{nullptr, bytes});
+  owner->ptr = BufferPool::instance().acquire(bytes);
+  T* data = static_cast<T*>(owner->ptr);
+  py::capsule base(owner.get(), [](void* o) {
+    std::unique_ptr<Owner> b(static_cast<Owner*>(o));
+    BufferPool::instance().release(b->ptr, b->bytes);
+  });
+  owner.release();  // the capsule owns it now
+  return py::array_t<T>(shape, data, base);
+}
 static_assert(sizeof(bool) == 1, "numpy bool arrays are written as bytes");
 
 const double* pose_or_null(const std::optional<CArray>& tool, Eigen::Matrix<double, 4, 4, Eigen::RowMajor>& buf) {
@@ -224,9 +300,10 @@ void bind_kinematics(py::module_& m) {
         const double* pt = pose_or_null(tool, tbuf);
         const auto K = static_cast<py::ssize_t>(ik_slots(r, turns).size());
         const auto N = static_cast<py::ssize_t>(n);
-        CArray q = empty({N, K, 6}), margin = empty({N, K}), ws = empty({N, K}), ss = empty({N, K}), es = empty({N, K});
-        py::array_t<bool> exists({N, K}), valid({N, K});
-        U8Array solver({N, K}), status({N});
+        auto q = pooled_array<double>({N, K, 6}), margin = pooled_array<double>({N, K}),
+             ws = pooled_array<double>({N, K}), ss = pooled_array<double>({N, K}), es = pooled_array<double>({N, K});
+        auto exists = pooled_array<bool>({N, K}), valid = pooled_array<bool>({N, K});
+        auto solver = pooled_array<std::uint8_t>({N, K}), status = pooled_array<std::uint8_t>({N});
         IkOutput out;
         out.q = q.mutable_data();
         // numpy bools are one byte holding 0 or 1: the core writes them directly (no conversion copy).
