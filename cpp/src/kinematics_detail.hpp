@@ -29,16 +29,17 @@ inline double atan2_fast(double y, double x) {
   if (!(sum > 0 && sum < std::numeric_limits<double>::infinity())) return std::atan2(y, x);
   // Selects written as arithmetic so that the compiler emits no data-dependent branches.
   const double lo = std::min(ax, ay), hi = std::max(ax, ay);
-  const int swap = ay > ax;         // angle above pi/4: atan(ax / ay) from pi/2
-  const int mid = lo > 0.66 * hi;   // ratio in (0.66, 1]: shift by pi/4
+  const int swap = ay > ax;        // angle above pi/4: atan(ax / ay) from pi/2
+  const int mid = lo > 0.66 * hi;  // ratio in (0.66, 1]: shift by pi/4
   const double shift = mid * hi, low = mid * lo;
   const double t = (lo - shift) / (hi + low);
   const double z = t * t;
-  const double p = ((((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z - 7.500855792314704667340e1) * z -
-                     1.228866684490136173410e2) *
-                        z -
-                    6.485021904942025371773e1) *
-                   z;
+  const double p =
+      ((((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z - 7.500855792314704667340e1) * z -
+        1.228866684490136173410e2) *
+           z -
+       6.485021904942025371773e1) *
+      z;
   const double q =
       ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z + 4.328810604912902668951e2) * z +
        4.853903996359136964868e2) *
@@ -50,8 +51,7 @@ inline double atan2_fast(double y, double x) {
   const int k1 = 2 * swap + mid * (1 - 2 * swap);
   const int k = 4 * neg + k1 * (1 - 2 * neg);
   const double s = (1 - 2 * swap) * (1 - 2 * neg);
-  static constexpr double kHi[5] = {0.0, 0.7853981633974483, 1.5707963267948966, 2.356194490192345,
-                                    3.141592653589793};
+  static constexpr double kHi[5] = {0.0, 0.7853981633974483, 1.5707963267948966, 2.356194490192345, 3.141592653589793};
   static constexpr double kLo[5] = {0.0, 3.061616997868383e-17, 6.123233995736766e-17, 9.184850993605148e-17,
                                     1.2246467991473532e-16};
   return std::copysign(kHi[k] + (kLo[k] + s * r), y);

@@ -26,12 +26,13 @@ TEST(Atan2Fast, WithinTwoUlpOfTheLibrary) {
   double worst = 0;
   for (int i = 0; i < 2000000; ++i) {
     double y = u(rng), x = u(rng);
-    switch (i % 5) {
-      case 1: y *= 1e-9; break;                              // near the x axis
-      case 2: x *= 1e-12; break;                             // near the y axis
-      case 3: y = std::copysign(std::abs(x), y) * (1 + 1e-9 * u(rng)); break;  // near the diagonals
-      case 4: y = std::ldexp(y, static_cast<int>(e(rng))); x = std::ldexp(x, static_cast<int>(e(rng))); break;
-      default: break;
+    // Cases 1-4: near the x axis, near the y axis, near the diagonals, over the whole exponent range.
+    if (i % 5 == 1) y *= 1e-9;
+    if (i % 5 == 2) x *= 1e-12;
+    if (i % 5 == 3) y = std::copysign(std::abs(x), y) * (1 + 1e-9 * u(rng));
+    if (i % 5 == 4) {
+      y = std::ldexp(y, static_cast<int>(e(rng)));
+      x = std::ldexp(x, static_cast<int>(e(rng)));
     }
     const double want = std::atan2(y, x), got = atan2_fast(y, x);
     if (want != 0) worst = std::max(worst, ulps(want, got));
