@@ -307,7 +307,11 @@ class ProcessConfig:
     min_bead_speed : float
         Slowest TCP speed accepted along the bead (m/s); slower demonstrated stretches are pauses.
     smoothing_length : float
-        Arclength scale of the zero-phase orientation and speed smoothing (m).
+        Arclength scale of the zero-phase speed smoothing (m).
+    orientation_smoothing_length : float
+        Arclength scale of the zero-phase orientation smoothing (m). Short: the tracker's white orientation
+        noise needs little averaging, while a longer window flattens the worker's real angle changes in
+        corners (docs/skill-and-planning.md, "Orientation error budget").
     demo_standoff : float
         Height of the worker's nozzle tip above the bead line during the demonstration (m), used by the
         automatic registration (0: the nozzle on the glass, as workers usually hold it).
@@ -318,6 +322,7 @@ class ProcessConfig:
     approach_speed: float = 0.1
     min_bead_speed: float = 0.005
     smoothing_length: float = 0.01
+    orientation_smoothing_length: float = 0.002
     demo_standoff: float = 0.0
 
 
@@ -736,6 +741,7 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             "approach_speed_mm_s",
             "min_bead_speed_mm_s",
             "smoothing_length_mm",
+            "orientation_smoothing_length_mm",
             "demo_standoff_mm",
         },
     )
@@ -774,6 +780,14 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             ctx,
             f"{s}.smoothing_length_mm",
             t.get("smoothing_length_mm", d.smoothing_length * 1e3),
+            lo=0.0,
+            hi=1000.0,
+        )
+        * 1e-3,
+        orientation_smoothing_length=_number(
+            ctx,
+            f"{s}.orientation_smoothing_length_mm",
+            t.get("orientation_smoothing_length_mm", d.orientation_smoothing_length * 1e3),
             lo=0.0,
             hi=1000.0,
         )

@@ -1494,7 +1494,9 @@ def transfer_skill(
             None if a.s_raw is None else a.s_raw[sel],
         )
         sigma = proc.smoothing_length / 2
-        work, travel, spin = orientation_profile(R_work[a_sel.sample_index], a_sel, dp, grid, sigma)
+        work, travel, spin = orientation_profile(
+            R_work[a_sel.sample_index], a_sel, dp, grid, proc.orientation_smoothing_length / 2
+        )
         speed = speed_profile(t, a_sel, grid, sigma, rate_window=0.06, p_work=p_work)
         prof = PathProfile(grid, work, travel, spin, speed)
         prof, free, bounds = apply_adjustments(prof, a.bead, cell.adjustments, dp.length, dp.closed)

@@ -49,8 +49,8 @@ def test_random_demonstration(scores, seed):
     prog, f = scores[seed]
     assert prog.passed, "\n".join(map(str, prog.failures[:5]))
     assert f.position_max_mm <= 0.5, f
-    assert f.axis_rms_deg <= 1.5 and f.axis_max_deg <= 4.5, f
-    assert f.orientation_rms_deg <= 1.7, f
+    assert f.axis_rms_deg <= 1.1 and f.axis_max_deg <= 3.0, f
+    assert f.orientation_rms_deg <= 1.5, f
     assert f.speed_rms_interior_pct <= 6.5 and f.speed_rms_pct <= 9.0, f
     assert f.registration_mm <= 2.0 and f.registration_deg <= 0.5, f
 
@@ -63,5 +63,5 @@ def test_aggregate(scores):
     spd = np.sqrt(np.mean([f.speed_rms_interior_pct**2 for f in F]))
     reg_mm = np.median([f.registration_mm for f in F])
     reg_deg = np.median([f.registration_deg for f in F])
-    assert pos <= 0.5 and ax <= 1.0 and ori <= 1.4 and spd <= 4.5
+    assert pos <= 0.5 and ax <= 0.9 and ori <= 1.25 and spd <= 4.5
     assert reg_mm <= 2.0 and reg_deg <= 0.5
