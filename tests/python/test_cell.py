@@ -32,6 +32,8 @@ def test_minimal_cell_has_documented_defaults(tmp_path):
     assert cell.name == "cell"
     assert cell.limits.path_position_tol == pytest.approx(0.0002)
     assert cell.limits.path_angle_tol == pytest.approx(math.radians(1.0))
+    assert cell.process.smoothing_length == pytest.approx(0.010)
+    assert cell.process.orientation_smoothing_length == pytest.approx(0.002)
     assert cell.controller.speed_unit == "mm/s"
     assert cell.controller.rconf_length == 6
     np.testing.assert_allclose(cell.tool.T_flange_tcp[:3, 3], [0, 0, 0.452])
@@ -61,6 +63,7 @@ max_tcp_speed_mm_s = 250
 [process]
 standoff_mm = 3
 approach_speed_mm_s = 80
+orientation_smoothing_length_mm = 1.5
 [[adjustments.range]]
 bead = 0
 s_from_mm = 100
@@ -78,6 +81,7 @@ speed_scale = 0.9
     assert cell.limits.max_tcp_speed == pytest.approx(0.25)
     assert cell.process.standoff == pytest.approx(0.003)
     assert cell.process.approach_speed == pytest.approx(0.08)
+    assert cell.process.orientation_smoothing_length == pytest.approx(0.0015)
     (r,) = cell.adjustments.ranges
     assert (r.bead, r.s_from, r.s_to, r.speed_scale) == (0, pytest.approx(0.1), pytest.approx(0.25), 0.9)
     assert r.spin == pytest.approx(math.radians(30))
@@ -107,6 +111,11 @@ def test_base_work_transform_chain(tmp_path):
         ("[limits]\nclearance_mm = 'five'", "limits.clearance_mm", "expected a number"),
         ("[limits]\njoint_min_deg = [0, 0, 0]", "limits.joint_min_deg", "list of 6"),
         ("[io]\ngun_output = 1.5", "io.gun_output", "integer"),
+        (
+            "[process]\norientation_smoothing_length_mm = -2",
+            "process.orientation_smoothing_length_mm",
+            "outside",
+        ),
         (
             "[[environment]]\nname = 'clamp'\nkind = 'box'\nsize_mm = [10, -1, 10]",
             "environment[0].size_mm",
