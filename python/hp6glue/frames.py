@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _core
+from ._arrays import as_batch as _batch
 
 __all__ = [
     "polhemus_to_matrix",
@@ -54,17 +55,6 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-
-
-def _batch(a: ArrayLike, tail: tuple[int, ...], name: str) -> tuple[Array, bool]:
-    """Return ``a`` as a C-contiguous float64 ``(N, *tail)`` array and whether it was a single item."""
-    arr = np.ascontiguousarray(a, dtype=np.float64)
-    if arr.shape == tail:
-        return arr.reshape((1, *tail)), True
-    if arr.ndim == len(tail) + 1 and arr.shape[1:] == tail:
-        return arr, False
-    want = ", ".join(str(d) for d in tail)
-    raise ValueError(f"{name}: expected shape ({want}) or (N, {want}), got {arr.shape}")
 
 
 def _out(result: Array, single: bool) -> Array:

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _core
+from ._arrays import as_batch as _batch
 
 __all__ = [
     "PATH_STATUS",
@@ -59,16 +60,6 @@ class JointLimits:
     lower: Array
     upper: Array
     velocity: Array
-
-
-def _batch(a: ArrayLike, tail: tuple[int, ...], name: str) -> tuple[Array, bool]:
-    arr = np.ascontiguousarray(a, dtype=np.float64)
-    if arr.shape == tail:
-        return arr.reshape((1, *tail)), True
-    if arr.ndim == len(tail) + 1 and arr.shape[1:] == tail:
-        return arr, False
-    want = ", ".join(str(d) for d in tail)
-    raise ValueError(f"{name}: expected shape ({want}) or (N, {want}), got {arr.shape}")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,22 @@
+"""Shape handling shared by the batched Python APIs: one item or an (N, ...) batch in, the same form out."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+def as_batch(a: ArrayLike, tail: tuple[int, ...], name: str) -> tuple[Array, bool]:
+    """Return ``a`` as a C-contiguous float64 ``(N, *tail)`` array and whether it was a single item.
+
+    Raises ``ValueError`` naming ``name`` when the shape is neither ``tail`` nor ``(N, *tail)``.
+    """
+    arr = np.ascontiguousarray(a, dtype=np.float64)
+    if arr.shape == tail:
+        return arr.reshape((1, *tail)), True
+    if arr.ndim == len(tail) + 1 and arr.shape[1:] == tail:
+        return arr, False
+    want = ", ".join(str(d) for d in tail)
+    raise ValueError(f"{name}: expected shape ({want}) or (N, {want}), got {arr.shape}")
