@@ -746,56 +746,21 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
         },
     )
     d = ProcessConfig()
+
+    def milli(key: str, default: float, hi: float, lo_open: bool = False) -> float:
+        """A mm or mm/s key, in m or m/s."""
+        return _number(ctx, f"{s}.{key}", t.get(key, default * 1e3), lo=0.0, hi=hi, lo_open=lo_open) * 1e-3
+
     return ProcessConfig(
-        standoff=_number(ctx, f"{s}.standoff_mm", t.get("standoff_mm", d.standoff * 1e3), lo=0.0, hi=100.0)
-        * 1e-3,
-        approach_height=_number(
-            ctx,
-            f"{s}.approach_height_mm",
-            t.get("approach_height_mm", d.approach_height * 1e3),
-            lo=0.0,
-            hi=1000.0,
-            lo_open=True,
-        )
-        * 1e-3,
-        approach_speed=_number(
-            ctx,
-            f"{s}.approach_speed_mm_s",
-            t.get("approach_speed_mm_s", d.approach_speed * 1e3),
-            lo=0.0,
-            hi=5000.0,
-            lo_open=True,
-        )
-        * 1e-3,
-        min_bead_speed=_number(
-            ctx,
-            f"{s}.min_bead_speed_mm_s",
-            t.get("min_bead_speed_mm_s", d.min_bead_speed * 1e3),
-            lo=0.0,
-            hi=1000.0,
-            lo_open=True,
-        )
-        * 1e-3,
-        smoothing_length=_number(
-            ctx,
-            f"{s}.smoothing_length_mm",
-            t.get("smoothing_length_mm", d.smoothing_length * 1e3),
-            lo=0.0,
-            hi=1000.0,
-        )
-        * 1e-3,
-        orientation_smoothing_length=_number(
-            ctx,
-            f"{s}.orientation_smoothing_length_mm",
-            t.get("orientation_smoothing_length_mm", d.orientation_smoothing_length * 1e3),
-            lo=0.0,
-            hi=1000.0,
-        )
-        * 1e-3,
-        demo_standoff=_number(
-            ctx, f"{s}.demo_standoff_mm", t.get("demo_standoff_mm", d.demo_standoff * 1e3), lo=0.0, hi=100.0
-        )
-        * 1e-3,
+        standoff=milli("standoff_mm", d.standoff, 100.0),
+        approach_height=milli("approach_height_mm", d.approach_height, 1000.0, lo_open=True),
+        approach_speed=milli("approach_speed_mm_s", d.approach_speed, 5000.0, lo_open=True),
+        min_bead_speed=milli("min_bead_speed_mm_s", d.min_bead_speed, 1000.0, lo_open=True),
+        smoothing_length=milli("smoothing_length_mm", d.smoothing_length, 1000.0),
+        orientation_smoothing_length=milli(
+            "orientation_smoothing_length_mm", d.orientation_smoothing_length, 1000.0
+        ),
+        demo_standoff=milli("demo_standoff_mm", d.demo_standoff, 100.0),
     )
 
 

@@ -527,9 +527,6 @@ def register_demonstration(
     cloud, cloud_t = _path_cloud(paths, 0.002, standoff)
     idx = _moving_subsample(t, p, 0.001, max_samples)
     nb = len(tuple(bias_powers))
-    full = _Aligner(
-        p[idx], cloud, cloud_t, z_weight, bias_powers, f_scale=0.005, bias_prior=1e-6, distance=dist[idx]
-    )
     rigid = _Aligner(p[idx], cloud, cloud_t, 0.3, (), f_scale=0.01, bias_prior=0.0)
     # Global search: a rigid fit (no bias) from each principal-axes candidate (and the initial guess, when
     # given: a nominal source pose may be wrong) on a small subsample.
@@ -564,6 +561,21 @@ def register_demonstration(
     # and lead-out above the glass would pull the height): trimmed, twice. The bias may saturate with the
     # distance (the paper: "reaching 60 mm"): each saturation distance is fitted, the best robust fit on a
     # common set of samples wins.
+    everything = slice(None)
+
+    def aligner(samples, distance: Array, bias_prior: float = 1e-6) -> _Aligner:
+        """The z-bias aligner on the selected samples, with the sensor distances ``distance`` (saturated)."""
+        return _Aligner(
+            p[idx][samples],
+            cloud,
+            cloud_t,
+            z_weight,
+            bias_powers,
+            f_scale=0.005,
+            bias_prior=bias_prior,
+            distance=distance[idx][samples],
+        )
+
     x_rigid = x
     best: tuple[float, Array, float] | None = None
     common: NDArray[np.bool_] | None = None
@@ -571,16 +583,7 @@ def register_demonstration(
     for sat in bias_saturation:
         d_sat = np.minimum(dist, sat)
         if common is None:
-            al = _Aligner(
-                p[idx],
-                cloud,
-                cloud_t,
-                z_weight,
-                bias_powers,
-                f_scale=0.005,
-                bias_prior=1e-6,
-                distance=d_sat[idx],
-            )
+            al = aligner(everything, d_sat)
             xs = x_rigid
             inl = np.ones(len(idx), bool)
             for _ in range(2):
@@ -592,57 +595,21 @@ def register_demonstration(
                 inl = (np.abs(lat) < inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
                 if inl.sum() < 20:
                     break
-                sub = _Aligner(
-                    p[idx][inl],
-                    cloud,
-                    cloud_t,
-                    z_weight,
-                    bias_powers,
-                    f_scale=0.005,
-                    bias_prior=1e-6,
-                    distance=d_sat[idx][inl],
-                )
+                sub = aligner(inl, d_sat)
                 xs, _ = sub.solve(xs, iterations=10)
             common = inl
             x_first = xs
         else:
             # the other saturation distances: on the same trimmed samples, from the first fit
-            sub = _Aligner(
-                p[idx][common],
-                cloud,
-                cloud_t,
-                z_weight,
-                bias_powers,
-                f_scale=0.005,
-                bias_prior=1e-6,
-                distance=d_sat[idx][common],
-            )
+            sub = aligner(common, d_sat)
             xs, _ = sub.solve(x_first, iterations=6)
-        judge = _Aligner(
-            p[idx][common],
-            cloud,
-            cloud_t,
-            z_weight,
-            bias_powers,
-            f_scale=0.005,
-            bias_prior=0.0,
-            distance=d_sat[idx][common],
-        )
+        judge = aligner(common, d_sat, bias_prior=0.0)
         score = judge.step(xs)[1]
         if best is None or score < best[0]:
             best = (score, xs, float(sat))
     assert best is not None
     x, saturation = best[1], best[2]
-    full = _Aligner(
-        p[idx],
-        cloud,
-        cloud_t,
-        z_weight,
-        bias_powers,
-        f_scale=0.005,
-        bias_prior=1e-6,
-        distance=np.minimum(dist, saturation)[idx],
-    )
+    full = aligner(everything, np.minimum(dist, saturation))
     R, tr, bias = full.unpack(x)
     T_sw = np.eye(4)
     T_sw[:3, :3] = R
