@@ -1,6 +1,7 @@
 """Orientation error budget against the simulator's ground truth: how much each stage adds.
 
-Run: .venv/bin/python benchmarks/fidelity_budget.py [N_RANDOM]   (the example, then random cases 0..N-1)
+Run: .venv/bin/python benchmarks/fidelity_budget.py [N_RANDOM] [default|distorted]
+(the example, then random cases 0..N-1; the tracker error model, default: the simulator's default)
 Each column is the RMS / max (deg) of the full rotation error and of the nozzle axis, over the bead samples:
   raw       measured orientation, true registration, true T_marker_tip, per sample (tracker drift + noise)
   smooth    raw, true association, the skill's zero-phase smoothing (orientation_profile), read at the true s
@@ -81,12 +82,16 @@ def budget(rec, cell, robot, beads):
 
 def main():
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    profile = sys.argv[2] if len(sys.argv) > 2 else "default"
+    tracker = {"default": sim.TrackerModel, "distorted": sim.TrackerModel.distorted}[profile]()
     cell = load_cell()
     robot = plan.robot_for_cell(cell)
     beads = C.example_beads()
     bp = beads[0]
-    cases = [("example", sim.simulate_demonstration(bp.points, bp.normals, closed=bp.closed, seed=3))]
-    cases += [(f"random {i}", C.random_case(i)) for i in range(n)]
+    ex = sim.simulate_demonstration(bp.points, bp.normals, closed=bp.closed, tracker=tracker, seed=3)
+    cases = [("example", ex)]
+    cases += [(f"random {i}", C.random_case(i, tracker=tracker)) for i in range(n)]
+    print(f"tracker: {profile}")
     print("case | raw | smooth | reg | skill | program")
     for name, rec in cases:
         o = budget(rec, cell, robot, beads)

@@ -43,8 +43,9 @@ def demo_of(rec) -> Demo:
     return Demo(rec.reported.frame / rec.rate_hz, rec.reported.position[0], rec.reported.quaternion[0])
 
 
-def random_case(seed: int, beads=None):
-    """A random skill, speed and tracker placement on the example window's bead (or the given beads)."""
+def random_case(seed: int, beads=None, tracker=None):
+    """A random skill, speed and tracker placement on the example window's bead (or the given beads);
+    ``tracker``: the tracker's error model (default: the simulator's)."""
     rng = np.random.default_rng(1000 + seed)
     beads = beads or example_beads()
     bp = beads[0]
@@ -68,7 +69,7 @@ def random_case(seed: int, beads=None):
     t[2] = rng.uniform(0.05, 0.25)
     T_SW = frames.make_transform(R, t)
     rec = sim.simulate_demonstration(
-        bp.points, bp.normals, closed=bp.closed, skill=skill, T_source_work=T_SW, seed=seed
+        bp.points, bp.normals, closed=bp.closed, skill=skill, tracker=tracker, T_source_work=T_SW, seed=seed
     )
     return rec
 
@@ -94,3 +95,15 @@ def truth_arrays(rec):
     R = frames.quat_to_matrix(rec.gun_quaternion)
     on = rec.phase == 2
     return rec.tip_position, R, rec.tcp_speed, on
+
+
+def tracker_orientation_rms_deg(rec) -> float:
+    """RMS (deg) over the bead samples of the tracker's own orientation error: the measured gun orientation
+    with the true registration and tip calibration against the truth. No program can do better on average."""
+    kf = rec.reported.frame
+    on = rec.phase[kf] == 2
+    R_meas = frames.quat_to_matrix(rec.reported.quaternion[0])[on] @ rec.T_marker_tip[:3, :3]
+    R_work = np.linalg.inv(rec.T_source_work)[:3, :3] @ R_meas
+    R_true = frames.quat_to_matrix(rec.gun_quaternion)[kf[on]]
+    e = (Rotation.from_matrix(R_work).inv() * Rotation.from_matrix(R_true)).magnitude()
+    return float(np.rad2deg(np.sqrt(np.mean(e**2))))

@@ -76,8 +76,8 @@ def test_example_program_passes_every_check_and_is_faithful(example, robot):
     f = plan.score_fidelity(prog, *C.truth_arrays(rec), T_work_source_true=C.biased_truth(rec), robot=robot)
     assert f.position_max_mm <= 0.5
     assert f.axis_rms_deg <= 1.0 and f.axis_max_deg <= 3.0
-    assert f.orientation_rms_deg <= 1.3
-    assert f.speed_rms_interior_pct <= 5.0 and f.speed_rms_pct <= 8.0
+    assert f.orientation_rms_deg <= 1.0 and f.orientation_max_deg <= 3.0
+    assert f.speed_rms_pct <= 5.0
     assert f.registration_mm <= 2.0 and f.registration_deg <= 0.5
     # the RCONF is one configuration along the bead and the joints reproduce the commanded poses
     bead = [k for k in range(len(prog)) if prog.kind[k] == "bead"]

@@ -106,11 +106,9 @@ def test_demo_end_to_end(demo_run):
         assert set(c) >= {"name", "passed", "margin", "unit"}
     fid = summary["fidelity"]
     assert fid["position_max_mm"] <= 0.5
-    # The orientation bounds (1 deg RMS, 3 deg max) hold for the nozzle axis, which is what lays the
-    # bead: the nozzle is round, so spin about it does not matter (docs/conventions.md). The full rotation,
-    # spin included, sits near the simulated tracker's own drift (0.5 deg per axis): bounded looser.
-    assert fid["axis_rms_deg"] <= 1.0 and fid["axis_max_deg"] <= 3.0
-    assert fid["orientation_rms_deg"] <= 1.5 and fid["orientation_max_deg"] <= 5.0
+    # the bounds, for the full rotation (spin included) and so for the nozzle axis
+    assert fid["orientation_rms_deg"] <= 1.0 and fid["orientation_max_deg"] <= 3.0
+    assert fid["axis_rms_deg"] <= fid["orientation_rms_deg"] + 1e-9
     assert fid["speed_rms_pct"] <= 5.0
     # The job is a real NX100 job: it parses, and passes validate against the same (example) cell.
     from hp6glue.inform import parse_job

@@ -96,6 +96,14 @@ class SkillModel:
 class TrackerModel:
     """The tracker's errors (SI units). Defaults follow the reference and the paper.
 
+    Position: the paper's cell, z error growing with the source-sensor distance up to ~60 mm, small x/y
+    errors. Orientation: the same paper found the orientation error "residual" in that cell, so the default
+    is the LIBERTY's datasheet figure (0.15 deg RMS static accuracy), rounded up: 0.1 deg RMS per axis of
+    slow error (0.17 deg for the rotation) plus 0.05 deg per axis of white noise (the corpus's static
+    sensors jitter by <= 0.02 deg and wander by <= 0.12 deg over 8 s). :meth:`distorted` is a cell with
+    field distortion at the level of the FASTRAK study (after calibration < 1.2 deg within 1.2 m): five
+    times the slow error. docs/capture.md gives the sources and what each level does to the program.
+
     Attributes
     ----------
     z_error_max : float
@@ -108,7 +116,8 @@ class TrackerModel:
     orientation_noise : float
         White orientation noise, rad (1 sigma per axis).
     orientation_drift : float
-        Slow orientation drift amplitude, rad (periods 5-30 s).
+        Slow orientation error, RMS per axis, rad (periods 5-30 s): for a sensor moving along a bead this
+        stands in for the field distortion it passes through.
     dropout_rate : float
         Dropout events per second; each loses 1..``dropout_max_frames`` consecutive frames.
     repeat_fraction : float
@@ -123,13 +132,19 @@ class TrackerModel:
     z_error_distance: float = 1.0
     xy_bias: tuple[float, float] = (0.002, -0.0015)
     position_noise: float = 0.0002
-    orientation_noise: float = float(np.radians(0.2))
-    orientation_drift: float = float(np.radians(0.5))
+    orientation_noise: float = float(np.radians(0.05))
+    orientation_drift: float = float(np.radians(0.1))
     dropout_rate: float = 0.1
     dropout_max_frames: int = 6
     repeat_fraction: float = 0.02
     hemisphere: tuple[float, float, float] | None = None
     out_of_map_distance: float = float("inf")
+
+    @classmethod
+    def distorted(cls) -> TrackerModel:
+        """A cell with orientation distortion at the FASTRAK study's level: 0.5 deg RMS slow error per axis
+        (0.87 deg for the rotation, up to ~2.6 deg), 0.2 deg white noise; positions as the default."""
+        return cls(orientation_noise=float(np.radians(0.2)), orientation_drift=float(np.radians(0.5)))
 
     @classmethod
     def ideal(cls) -> TrackerModel:

@@ -1,0 +1,77 @@
+"""Per-case fidelity table of docs/skill-and-planning.md: the example and 20 seeded random demonstrations,
+scored as tests/python/test_plan_fidelity.py scores them.
+
+Run: .venv/bin/python benchmarks/fidelity_cases.py [default|distorted]   (the tracker error model; ~15 s)
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
+import sim_cases as C
+from hp6glue import plan, skill
+from hp6glue.capture import simulate as sim
+from hp6glue.cell import load_cell
+
+
+def main() -> None:
+    profile = sys.argv[1] if len(sys.argv) > 1 else "default"
+    tracker = {"default": sim.TrackerModel, "distorted": sim.TrackerModel.distorted}[profile]()
+    cell = load_cell()
+    robot = plan.robot_for_cell(cell)
+    beads = C.example_beads()
+    bp = beads[0]
+    cases = [
+        (
+            "example (default skill, seed 3)",
+            sim.simulate_demonstration(bp.points, bp.normals, closed=bp.closed, tracker=tracker, seed=3),
+        )
+    ]
+    cases += [(f"random {i}", C.random_case(i, tracker=tracker)) for i in range(20)]
+    print(f"tracker: {profile}\n")
+    print(
+        "| case | passed | waypoints | position max mm | tracker alone RMS deg | orientation RMS / max deg "
+        "| axis RMS / max deg | speed RMS all / interior % | registration mm / deg |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    F = []
+    for name, rec in cases:
+        tp = skill.transfer_skill(C.demo_of(rec), beads, cell, calibration=C.Calib(rec.T_marker_tip))
+        prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
+        f = plan.score_fidelity(
+            prog, *C.truth_arrays(rec), T_work_source_true=C.biased_truth(rec), robot=robot
+        )
+        floor = C.tracker_orientation_rms_deg(rec)
+        if name.startswith("random"):
+            F.append((f, floor))
+        print(
+            f"| {name} | {'yes' if prog.passed else 'NO'} | {len(tp)} | {f.position_max_mm:.3f} | {floor:.2f} | "
+            f"{f.orientation_rms_deg:.2f} / {f.orientation_max_deg:.2f} | {f.axis_rms_deg:.2f} / "
+            f"{f.axis_max_deg:.2f} | {f.speed_rms_pct:.1f} / {f.speed_rms_interior_pct:.1f} | "
+            f"{f.registration_mm:.2f} / {f.registration_deg:.3f} |"
+        )
+
+    def rms(k: str) -> float:
+        return float(np.sqrt(np.mean([getattr(f, k) ** 2 for f, _ in F])))
+
+    def worst(k: str) -> float:
+        return max(getattr(f, k) for f, _ in F)
+
+    added = max(np.sqrt(max(f.orientation_rms_deg**2 - fl**2, 0.0)) for f, fl in F)
+    print(
+        f"\nover the 20: position max {worst('position_max_mm'):.3f} mm; orientation RMS {rms('orientation_rms_deg'):.2f} "
+        f"(per case max {worst('orientation_rms_deg'):.2f}), max {worst('orientation_max_deg'):.2f} deg; axis RMS "
+        f"{rms('axis_rms_deg'):.2f}, max {worst('axis_max_deg'):.2f} deg; speed RMS all {rms('speed_rms_pct'):.2f} % "
+        f"(per case max {worst('speed_rms_pct'):.2f}), interior {rms('speed_rms_interior_pct'):.2f} % (per case max "
+        f"{worst('speed_rms_interior_pct'):.2f}); registration max {worst('registration_mm'):.2f} mm / "
+        f"{worst('registration_deg'):.3f} deg; the pipeline's share of the orientation RMS (in quadrature over the "
+        f"tracker alone) at most {added:.2f} deg"
+    )
+
+
+if __name__ == "__main__":
+    main()
