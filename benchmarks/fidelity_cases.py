@@ -35,9 +35,9 @@ def main() -> None:
     print(f"tracker: {profile}\n")
     print(
         "| case | passed | waypoints | position max mm | tracker alone RMS deg | orientation RMS / max deg "
-        "| axis RMS / max deg | speed RMS all / interior % | registration mm / deg |"
+        "| axis RMS / max deg | speed RMS all / interior % | registration mm / deg | registration mm vs raw truth |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     F = []
     for name, rec in cases:
         tp = skill.transfer_skill(C.demo_of(rec), beads, cell, calibration=C.Calib(rec.T_marker_tip))
@@ -46,13 +46,14 @@ def main() -> None:
             prog, *C.truth_arrays(rec), T_work_source_true=C.biased_truth(rec), robot=robot
         )
         floor = C.tracker_orientation_rms_deg(rec)
+        raw_mm = C.pose_error(tp.registration.T_work_source, np.linalg.inv(rec.T_source_work))[0] * 1e3
         if name.startswith("random"):
             F.append((f, floor))
         print(
             f"| {name} | {'yes' if prog.passed else 'NO'} | {len(tp)} | {f.position_max_mm:.3f} | {floor:.2f} | "
             f"{f.orientation_rms_deg:.2f} / {f.orientation_max_deg:.2f} | {f.axis_rms_deg:.2f} / "
             f"{f.axis_max_deg:.2f} | {f.speed_rms_pct:.1f} / {f.speed_rms_interior_pct:.1f} | "
-            f"{f.registration_mm:.2f} / {f.registration_deg:.3f} |"
+            f"{f.registration_mm:.2f} / {f.registration_deg:.3f} | {raw_mm:.2f} |"
         )
 
     def rms(k: str) -> float:

@@ -85,3 +85,31 @@ def test_hemisphere_flips_in_the_x_trial_are_repaired(corpus):
     step = np.linalg.norm(np.diff(turned.position, axis=0), axis=1)
     # after repair the path is continuous: no step above 1 cm at 120 Hz (hand speed < 1.2 m/s)
     assert step.max() < 0.01
+
+
+def _max_deviation_deg(q):
+    """Largest angle (deg) of the orientations (N, 4) from their mean rotation."""
+    from scipy.spatial.transform import Rotation
+
+    r = Rotation.from_quat(np.asarray(q)[:, [1, 2, 3, 0]])
+    return float(np.degrees((r.mean().inv() * r).magnitude().max()))
+
+
+def test_simulated_default_tracker_is_no_steadier_than_the_real_one(corpus):
+    """The simulator's default orientation error (docs/capture.md) is not more optimistic than this LIBERTY:
+    a still sensor of the simulator wanders more over the same time than the corpus's still sensors do."""
+    from hp6glue.capture import simulate as sim
+
+    P, N = sim.rounded_rectangle()
+    T_ref = frames.make_transform(np.eye(3), [0.3, 0.1, 0.1])
+    for name in FILES:
+        demos = read_recording(corpus / "liberty" / name)
+        moved = [float(np.degrees(frames.quat_angle(d.quaternion[0], d.quaternion).max())) for d in demos]
+        still = demos[int(np.argmin(moved))]
+        real = _max_deviation_deg(still.quaternion)
+        assert real < 0.15, (name, real)  # the figures docs/capture.md quotes: 0.02-0.12 deg over 7-8 s
+        for seed in range(3):
+            rec = sim.simulate_demonstration(P, N, closed=True, seed=seed, T_source_reference=T_ref)
+            t = rec.reported.frame / rec.rate_hz
+            simulated = _max_deviation_deg(rec.reported.quaternion[1][t <= still.duration])
+            assert simulated > 2 * real, (name, seed, simulated, real)
