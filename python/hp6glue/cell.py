@@ -315,6 +315,9 @@ class ProcessConfig:
     demo_standoff : float
         Height of the worker's nozzle tip above the bead line during the demonstration (m), used by the
         automatic registration (0: the nozzle on the glass, as workers usually hold it).
+    fit_waypoint_orientations : bool
+        Fit the waypoints' orientations so the MOVL slerp is closest to the profile in least squares
+        (within the angle tolerance), instead of taking the profile's values at the waypoints.
     """
 
     standoff: float = 0.003
@@ -324,6 +327,7 @@ class ProcessConfig:
     smoothing_length: float = 0.01
     orientation_smoothing_length: float = 0.002
     demo_standoff: float = 0.0
+    fit_waypoint_orientations: bool = True
 
 
 @dataclass(frozen=True)
@@ -743,9 +747,13 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             "smoothing_length_mm",
             "orientation_smoothing_length_mm",
             "demo_standoff_mm",
+            "fit_waypoint_orientations",
         },
     )
     d = ProcessConfig()
+    fit = t.get("fit_waypoint_orientations", d.fit_waypoint_orientations)
+    if not isinstance(fit, bool):
+        raise ctx.fail(f"{s}.fit_waypoint_orientations", f"expected true or false, got {fit!r}")
 
     def milli(key: str, default: float, hi: float, lo_open: bool = False) -> float:
         """A mm or mm/s key, in m or m/s."""
@@ -761,6 +769,7 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             "orientation_smoothing_length_mm", d.orientation_smoothing_length, 1000.0
         ),
         demo_standoff=milli("demo_standoff_mm", d.demo_standoff, 100.0),
+        fit_waypoint_orientations=fit,
     )
 
 

@@ -1172,6 +1172,90 @@ def reduce_waypoints(
     return np.array(out, dtype=np.intp)
 
 
+def _chord_fractions(P: Array, keep: NDArray[np.intp]) -> tuple[NDArray[np.intp], Array]:
+    """Segment and travelled fraction of every dense point on the MOVL chords between kept points:
+    (K,) segment index k (from ``keep[k]`` to ``keep[k + 1]``) and (K,) fraction in [0, 1]."""
+    K = len(P)
+    seg = np.clip(np.searchsorted(keep, np.arange(K), side="right") - 1, 0, len(keep) - 2)
+    a, b = P[keep[seg]], P[keep[seg + 1]]
+    d = b - a
+    L2 = np.sum(d * d, axis=1)
+    u = np.where(L2 > 0, np.sum((P - a) * d, axis=1) / np.where(L2 > 0, L2, 1.0), 0.0)
+    u = np.clip(u, 0.0, 1.0)
+    u[keep[-1]] = 1.0  # the last kept point ends the last segment
+    return seg.astype(np.intp), u
+
+
+def _movl_deviation(R_dense: Rotation, R_wp: Rotation, seg: NDArray[np.intp], u: Array) -> Array:
+    """Rotation vectors (K, 3) of ``R_dense * inv(slerp of R_wp)``: what the MOVL misses at each dense point
+    (in the work frame)."""
+    rel = (R_wp[:-1].inv() * R_wp[1:]).as_rotvec()
+    interp = R_wp[seg] * Rotation.from_rotvec(rel[seg] * u[:, None])
+    return (R_dense * interp.inv()).as_rotvec()
+
+
+def fit_waypoint_orientations(
+    P: Array, R_work_tcp: Array, keep: Sequence[int], ang_tol: float, iterations: int = 2
+) -> Array:
+    """Waypoint orientations that bring the MOVL slerp closest (least squares) to the dense profile.
+
+    The kept points' own orientations make the slerp a chord of the profile: its error has one sign along a
+    segment and reaches the tolerance at the bulge. Letting each waypoint's orientation move (positions stay
+    on the CAD path) so that the error alternates halves it for the same points. The fit is linear in the
+    small corrections (a tridiagonal system per component), refined ``iterations`` times; corrections are
+    scaled back until no dense point is farther than ``ang_tol`` from the MOVL, so the result is never worse
+    than the chord by the criterion the waypoints were chosen with.
+
+    Parameters
+    ----------
+    P : ndarray (K, 3)
+        Dense target TCP positions (m).
+    R_work_tcp : ndarray (K, 3, 3)
+        Dense target orientations.
+    keep : sequence of int (M,)
+        Kept dense indices, increasing, from 0 to K - 1 (:func:`reduce_waypoints`).
+    ang_tol : float
+        Largest allowed angle (rad) between the MOVL and the profile.
+
+    Returns
+    -------
+    ndarray (M, 3, 3)
+        Waypoint orientations.
+    """
+    from scipy.linalg import solveh_banded
+
+    keep = np.asarray(keep, dtype=np.intp)
+    R_dense = Rotation.from_matrix(np.asarray(R_work_tcp, dtype=np.float64))
+    R_chord = R_dense[keep]
+    M = len(keep)
+    if M < 2:
+        return R_chord.as_matrix()
+    seg, u = _chord_fractions(np.asarray(P, dtype=np.float64), keep)
+    w0, w1 = 1.0 - u, u
+    # normal equations of sum_m |e_m - w0 d_seg - w1 d_seg+1|^2 (banded, upper form), a tiny ridge for
+    # waypoints that no dense point constrains
+    diag = np.bincount(seg, w0 * w0, M) + np.bincount(seg + 1, w1 * w1, M) + 1e-9
+    off = np.bincount(seg, w0 * w1, M - 1)
+    ab = np.zeros((2, M))
+    ab[0, 1:] = off
+    ab[1] = diag
+    R_wp = R_chord
+    for _ in range(iterations):
+        e = _movl_deviation(R_dense, R_wp, seg, u)
+        rhs = np.zeros((M, 3))
+        for c in range(3):
+            rhs[:, c] = np.bincount(seg, w0 * e[:, c], M) + np.bincount(seg + 1, w1 * e[:, c], M)
+        delta = solveh_banded(ab, rhs)
+        R_wp = Rotation.from_rotvec(delta) * R_wp
+    # keep within the tolerance: scale the total correction back if needed
+    total = (R_wp * R_chord.inv()).as_rotvec()
+    for scale in (1.0, 0.5, 0.25, 0.0):
+        cand = Rotation.from_rotvec(total * scale) * R_chord
+        if np.linalg.norm(_movl_deviation(R_dense, cand, seg, u), axis=1).max() <= ang_tol:
+            return cand.as_matrix()
+    return R_chord.as_matrix()
+
+
 # ---- the tool path ---------------------------------------------------------------------------------
 
 
@@ -1511,10 +1595,17 @@ def transfer_skill(
         T_ret = T_dense[keep[-1]].copy()
         T_ret[:3, 3] -= proc.approach_height * T_ret[:3, 2]
         wp_T = np.concatenate([T_app[None], T_dense[keep], T_ret[None]])
+        if proc.fit_waypoint_orientations:
+            R_fit = fit_waypoint_orientations(P, R, keep, lim.path_angle_tol * 0.9)
+            wp_T[1:-1, :3, :3] = R_fit
+            wp_T[0, :3, :3], wp_T[-1, :3, :3] = R_fit[0], R_fit[-1]
         wp_v = np.concatenate([[proc.approach_speed], [proc.approach_speed], seg_v, [proc.approach_speed]])
         wp_kind = [KIND_APPROACH] + [KIND_BEAD] * len(keep) + [KIND_RETRACT]
         wp_s = np.concatenate([[np.nan], grid[keep], [np.nan]])
-        wp_ang = np.stack([prof.work[keep], prof.travel[keep], prof.spin[keep]], axis=1)
+        # the angles of the waypoints as written (after the orientation fit), relative to the path frame
+        wp_ang = np.stack(
+            matrix_to_angles(np.swapaxes(path_frames(tt[keep], nn[keep]), 1, 2) @ wp_T[1:-1, :3, :3]), axis=1
+        )
         wp_ang = np.concatenate([wp_ang[:1], wp_ang, wp_ang[-1:]])
         wp_free = np.concatenate([free[keep][:1], free[keep], free[keep][-1:]])
         first, last = base, base + len(keep) - 1

@@ -190,6 +190,61 @@ def test_waypoints_follow_orientation_and_speed_changes():
     assert 299 in keep or 300 in keep
 
 
+def _movl_errors(P, R_dense, keep, R_wp):
+    """Angle (rad) between each dense orientation and SciPy's slerp of the waypoints at the point's travelled
+    fraction along its chord (an implementation independent of hp6glue's)."""
+    from scipy.spatial.transform import Slerp
+
+    out = []
+    for k, (i, j) in enumerate(itertools.pairwise(keep)):
+        d = P[j] - P[i]
+        u = np.clip((P[i : j + 1] - P[i]) @ d / (d @ d), 0, 1)
+        interp = Slerp([0, 1], Rotation.from_matrix(R_wp[[k, k + 1]]))(u)
+        out.append((interp.inv() * Rotation.from_matrix(R_dense[i : j + 1])).magnitude())
+    return np.concatenate(out)
+
+
+def test_fitted_waypoint_orientations_halve_the_chord_error_of_a_parabola():
+    # one segment, rotation about a fixed axis by c u^2: the chord's error is u - u^2 (RMS 1/sqrt(30)), the
+    # least-squares line's is that of the best line to u^2 (RMS 1/sqrt(180), max 1/6 at the ends)
+    n, c = 2001, math.radians(3.0)
+    u = np.linspace(0, 1, n)
+    P = np.column_stack([u * 0.1, 0 * u, 0 * u])
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    R = Rotation.from_rotvec((c * u**2)[:, None] * axis).as_matrix()
+    keep = np.array([0, n - 1])
+    chord = _movl_errors(P, R, keep, R[keep])
+    np.testing.assert_allclose(np.sqrt(np.mean(chord**2)), c / math.sqrt(30), rtol=1e-3)
+    R_fit = skill.fit_waypoint_orientations(P, R, keep, ang_tol=c)
+    fit = _movl_errors(P, R, keep, R_fit)
+    np.testing.assert_allclose(np.sqrt(np.mean(fit**2)), c / math.sqrt(180), rtol=1e-3)
+    np.testing.assert_allclose(fit.max(), c / 6, rtol=1e-3)
+    # a tolerance below what the fit needs at the waypoints: the correction is scaled back to fit in it
+    tight = skill.fit_waypoint_orientations(P, R, keep, ang_tol=0.9 * chord.max())
+    e = _movl_errors(P, R, keep, tight)
+    assert e.max() <= 0.9 * chord.max() + 1e-12
+    assert np.sqrt(np.mean(e**2)) < np.sqrt(np.mean(chord**2))
+
+
+def test_fitted_waypoint_orientations_stay_within_the_tolerance_on_random_profiles():
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        n = int(rng.integers(200, 2000))
+        s = np.linspace(0, 1, n)
+        P = np.column_stack([s, 0.05 * np.sin(3 * s), 0 * s])
+        f = rng.uniform(0.5, 4, 3)
+        rv = np.column_stack(
+            [0.3 * np.sin(f[0] * 2 * np.pi * s), 0.2 * np.cos(f[1] * 2 * np.pi * s), f[2] * s]
+        )
+        R = Rotation.from_rotvec(rv).as_matrix()
+        tol = math.radians(rng.uniform(0.3, 2.0))
+        keep = skill.reduce_waypoints(P, R, np.full(n, 0.05), pos_tol=1.0, ang_tol=tol)
+        chord = _movl_errors(P, R, keep, R[keep])
+        fit = _movl_errors(P, R, keep, skill.fit_waypoint_orientations(P, R, keep, tol))
+        assert fit.max() <= tol + 1e-12
+        assert np.sqrt(np.mean(fit**2)) <= np.sqrt(np.mean(chord**2)) + 1e-12
+
+
 # ---- the whole transfer ---------------------------------------------------------------------------------
 
 
