@@ -75,7 +75,13 @@ def budget(rec, cell, robot, beads):
     j = jj[np.arange(len(pt)), np.argmax(fits, axis=1)]
     out["skill"] = err(T_dense[j, :3, :3], R_true)
     prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
-    f = plan.score_fidelity(prog, *C.truth_arrays(rec), T_work_source_true=C.biased_truth(rec), robot=robot)
+    f = plan.score_fidelity(
+        prog,
+        *C.truth_arrays(rec),
+        T_work_source_true=C.biased_truth(rec),
+        robot=robot,
+        true_path_work=sim.bead_line(rec),
+    )
     out["program"] = f
     return out
 

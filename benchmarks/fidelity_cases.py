@@ -43,7 +43,11 @@ def main() -> None:
         tp = skill.transfer_skill(C.demo_of(rec), beads, cell, calibration=C.Calib(rec.T_marker_tip))
         prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
         f = plan.score_fidelity(
-            prog, *C.truth_arrays(rec), T_work_source_true=C.biased_truth(rec), robot=robot
+            prog,
+            *C.truth_arrays(rec),
+            T_work_source_true=C.biased_truth(rec),
+            robot=robot,
+            true_path_work=sim.bead_line(rec),
         )
         floor = C.tracker_orientation_rms_deg(rec)
         raw_mm = C.pose_error(tp.registration.T_work_source, np.linalg.inv(rec.T_source_work))[0] * 1e3

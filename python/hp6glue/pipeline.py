@@ -865,14 +865,15 @@ def run_pipeline(
     if ground_truth is not None:
         from scipy.spatial.transform import Rotation
 
-        from .capture.simulate import load_ground_truth
+        from .capture.simulate import bead_line, load_ground_truth
 
         gt = load_ground_truth(ground_truth)
         R_true = Rotation.from_quat(np.asarray(gt.gun_quaternion)[:, [1, 2, 3, 0]]).as_matrix()
         # Scored while the worker moves along the path (simulator phase 2), not in the start and end pauses.
         moving = np.asarray(gt.phase) == 2
         f = plan.score_fidelity(program, gt.tip_position, R_true, gt.tcp_speed, moving,
-                                T_work_source_true=np.linalg.inv(gt.T_source_work), robot=robot)  # fmt: skip
+                                T_work_source_true=np.linalg.inv(gt.T_source_work), robot=robot,
+                                true_path_work=bead_line(gt))  # fmt: skip
         fidelity = Fidelity(f.position_max_mm, f.orientation_rms_deg, f.orientation_max_deg, f.speed_rms_pct,
                             extra=dict(f.as_dict()))  # fmt: skip
     job_path, extra_jobs = None, []

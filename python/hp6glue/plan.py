@@ -967,6 +967,7 @@ def score_fidelity(
     *,
     T_work_source_true: Array | None = None,
     robot: Any = None,
+    true_path_work: tuple[Array, Array] | None = None,
 ) -> Fidelity:
     """Score a program against the demonstration's ground truth.
 
@@ -985,8 +986,16 @@ def score_fidelity(
         True registration, to score the program's.
     robot : optional
         The robot used (default: the cell's).
+    true_path_work : (points (P, 3), normals (P, 3)), optional
+        The bead line as the ground truth knows it (on the glass, m, unit surface normals): the position
+        deviation is then measured from it, raised by the program's stand-off, rather than from the tool
+        path's own dense target.
     """
     tp, cell = program.tool_path, program.cell
+    if true_path_work is not None:
+        pts, nrm = (np.asarray(x, dtype=np.float64) for x in true_path_work)
+        nominal = pts + tp.standoff * nrm
+        nominal_tree = cKDTree(nominal)
     robot = robot or robot_for_cell(cell)
     T_W_R = np.linalg.inv(cell.T_base_work)
     pos, ori, axis, spd, spd_in = [], [], [], [], []
@@ -996,7 +1005,10 @@ def score_fidelity(
         Tw = T_W_R @ robot.fk(q) @ cell.tool.T_flange_tcp
         Tw = _spin_about_tool_z(Tw, -program.spin[a : b + 1])
         Ti, seg = interpolate_movl(Tw, step=0.0005)
-        pos.append(_polyline_distance(Ti[:, :3, 3], T_dense[:, :3, 3], cKDTree(T_dense[:, :3, 3])))
+        if true_path_work is None:
+            pos.append(_polyline_distance(Ti[:, :3, 3], T_dense[:, :3, 3], cKDTree(T_dense[:, :3, 3])))
+        else:
+            pos.append(_polyline_distance(Ti[:, :3, 3], nominal, nominal_tree))
         # true samples of this bead: arclength by projection of their true positions onto the executed path
         m = np.asarray(on_bead, bool)
         pt = np.asarray(true_p_work)[m]

@@ -137,3 +137,16 @@ def test_ground_truth_round_trip_and_open_paths(tmp_path):
     np.testing.assert_array_equal(
         sim.load_ground_truth(files["truth_npz"]).reported_frame, rec.reported.frame
     )
+
+
+def test_bead_line_gives_the_path_and_its_analytic_normals():
+    # rounded rectangle on z = -sag (2x/w)^2: normal (-dz/dx, 0, 1) normalised
+    w, sag = 0.4, 0.01
+    P, N = sim.rounded_rectangle(width=w, sag=sag)
+    rec = sim.simulate_demonstration(P, N, closed=True, seed=4)
+    pts, nrm = sim.bead_line(rec)
+    assert len(pts) == int(np.sum(rec.phase == sim.PHASE_TRAVEL))
+    np.testing.assert_allclose(pts[:, 2], -sag * (2 * pts[:, 0] / w) ** 2, atol=2e-6)
+    n_true = np.column_stack([sag * 8 * pts[:, 0] / w**2, 0 * pts[:, 0], np.ones(len(pts))])
+    n_true /= np.linalg.norm(n_true, axis=1, keepdims=True)
+    assert np.degrees(np.arccos(np.clip(np.sum(nrm * n_true, axis=1), -1, 1))).max() < 0.05

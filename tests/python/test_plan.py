@@ -13,6 +13,7 @@ import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
 from hp6glue import inform, plan, skill
+from hp6glue.capture import simulate as sim
 from hp6glue.cell import EnvironmentObject, load_cell, pose_matrix
 from hp6glue.errors import ValidationError
 
@@ -73,7 +74,13 @@ def test_example_program_passes_every_check_and_is_faithful(example, robot):
     # every waypoint has its own checks, every segment too
     wp = [c for c in prog.checks if c.name == "singularity" and c.where.startswith("waypoint")]
     assert len(wp) == len(prog)
-    f = plan.score_fidelity(prog, *C.truth_arrays(rec), T_work_source_true=C.biased_truth(rec), robot=robot)
+    f = plan.score_fidelity(
+        prog,
+        *C.truth_arrays(rec),
+        T_work_source_true=C.biased_truth(rec),
+        robot=robot,
+        true_path_work=sim.bead_line(rec),
+    )
     assert f.position_max_mm <= 0.5
     assert f.axis_rms_deg <= 1.0 and f.axis_max_deg <= 3.0
     assert f.orientation_rms_deg <= 1.0 and f.orientation_max_deg <= 3.0

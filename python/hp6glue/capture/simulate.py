@@ -45,6 +45,7 @@ __all__ = [
     "TrackerModel",
     "default_T_marker_tip",
     "default_T_source_work",
+    "bead_line",
     "load_ground_truth",
     "rounded_rectangle",
     "simulate_demonstration",
@@ -445,6 +446,24 @@ class GroundTruth:
     @property
     def rate_hz(self) -> float:
         return float(self.meta["rate_hz"])
+
+
+def bead_line(truth: SimulatedRecording | GroundTruth) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The bead line the simulated worker followed, while moving along it: points (M, 3) on the glass and
+    unit surface normals (M, 3), work frame, m.
+
+    The normals come back from the true gun orientation and angles: ``R_W_P = R_W_T (Ry(travel) Rx(work)
+    Rz(spin))^T`` and ``n = -z`` of P (the module's convention). Scoring a program's TCP path against this line
+    (raised by the stand-off) is independent of the pipeline's own reading of the CAD.
+    """
+    from scipy.spatial.transform import Rotation
+
+    m = np.asarray(truth.phase) == PHASE_TRAVEL
+    R_WT = Rotation.from_quat(np.asarray(truth.gun_quaternion)[m][:, [1, 2, 3, 0]])
+    ang = np.column_stack([truth.travel_angle, truth.work_angle, truth.spin])[m]
+    R_PT = Rotation.from_euler("YXZ", ang)  # intrinsic: Ry(travel) Rx(work) Rz(spin)
+    n = -(R_WT * R_PT.inv()).as_matrix()[:, :, 2]
+    return np.asarray(truth.path_position, dtype=np.float64)[m], n
 
 
 def load_ground_truth(path: str | os.PathLike[str]) -> GroundTruth:
