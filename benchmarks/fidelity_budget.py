@@ -1,6 +1,6 @@
 """Orientation error budget against the simulator's ground truth: how much each stage adds.
 
-Run: .venv/bin/python benchmarks/fidelity_budget.py [N_RANDOM] [default|distorted]
+Run: .venv/bin/python benchmarks/fidelity_budget.py [N_RANDOM] [default|datasheet]
 (the example, then random cases 0..N-1; the tracker error model, default: the simulator's default)
 Each column is the RMS / max (deg) of the full rotation error and of the nozzle axis, over the bead samples:
   raw       measured orientation, true registration, true T_marker_tip, per sample (tracker drift + noise)
@@ -89,7 +89,7 @@ def budget(rec, cell, robot, beads):
 def main():
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 5
     profile = sys.argv[2] if len(sys.argv) > 2 else "default"
-    tracker = {"default": sim.TrackerModel, "distorted": sim.TrackerModel.distorted}[profile]()
+    tracker = {"default": sim.TrackerModel, "datasheet": sim.TrackerModel.datasheet}[profile]()
     cell = load_cell()
     robot = plan.robot_for_cell(cell)
     beads = C.example_beads()

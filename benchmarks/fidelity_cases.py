@@ -1,7 +1,7 @@
 """Per-case fidelity table of docs/skill-and-planning.md: the example and 20 seeded random demonstrations,
 scored as tests/python/test_plan_fidelity.py scores them.
 
-Run: .venv/bin/python benchmarks/fidelity_cases.py [default|distorted]   (the tracker error model; ~15 s)
+Run: .venv/bin/python benchmarks/fidelity_cases.py [default|datasheet]   (the tracker error model; ~15 s)
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from hp6glue.cell import load_cell
 
 def main() -> None:
     profile = sys.argv[1] if len(sys.argv) > 1 else "default"
-    tracker = {"default": sim.TrackerModel, "distorted": sim.TrackerModel.distorted}[profile]()
+    tracker = {"default": sim.TrackerModel, "datasheet": sim.TrackerModel.datasheet}[profile]()
     cell = load_cell()
     robot = plan.robot_for_cell(cell)
     beads = C.example_beads()

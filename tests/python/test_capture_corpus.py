@@ -95,9 +95,10 @@ def _max_deviation_deg(q):
     return float(np.degrees((r.mean().inv() * r).magnitude().max()))
 
 
-def test_simulated_default_tracker_is_no_steadier_than_the_real_one(corpus):
-    """The simulator's default orientation error (docs/capture.md) is not more optimistic than this LIBERTY:
-    a still sensor of the simulator wanders more over the same time than the corpus's still sensors do."""
+def test_simulated_trackers_are_no_steadier_over_time_than_the_real_one(corpus):
+    """Over time, the simulator's least noisy non-ideal tracker (``TrackerModel.datasheet()``, docs/capture.md)
+    is not steadier than this LIBERTY: a still simulated sensor wanders more over the same time than the
+    corpus's still sensors do. (Still sensors say nothing of the distortion met along a path.)"""
     from hp6glue.capture import simulate as sim
 
     P, N = sim.rounded_rectangle()
@@ -109,7 +110,9 @@ def test_simulated_default_tracker_is_no_steadier_than_the_real_one(corpus):
         real = _max_deviation_deg(still.quaternion)
         assert real < 0.15, (name, real)  # the figures docs/capture.md quotes: 0.02-0.12 deg over 7-8 s
         for seed in range(3):
-            rec = sim.simulate_demonstration(P, N, closed=True, seed=seed, T_source_reference=T_ref)
+            rec = sim.simulate_demonstration(
+                P, N, closed=True, seed=seed, T_source_reference=T_ref, tracker=sim.TrackerModel.datasheet()
+            )
             t = rec.reported.frame / rec.rate_hz
             simulated = _max_deviation_deg(rec.reported.quaternion[1][t <= still.duration])
             assert simulated > 2 * real, (name, seed, simulated, real)

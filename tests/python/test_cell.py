@@ -124,6 +124,7 @@ def test_base_work_transform_chain(tmp_path):
         ("[[environment]]\nname = 'm'\nkind = 'mesh'\nmesh = 'nope.stl'", "environment[0].mesh", "not found"),
         ("[[adjustments.range]]\ns_from_mm = 200\ns_to_mm = 100", "adjustments.range[0].s_to_mm", "exceed"),
         ("[robot]\nmodel = 'urdf'", "robot.urdf", "missing"),
+        ("[process]\nfit_waypoint_orientations = 1", "process.fit_waypoint_orientations", "true or false"),
     ],
 )
 def test_bad_key_or_value_names_key_and_file(tmp_path, extra, key, words):

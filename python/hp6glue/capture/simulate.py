@@ -98,12 +98,11 @@ class TrackerModel:
     """The tracker's errors (SI units). Defaults follow the reference and the paper.
 
     Position: the paper's cell, z error growing with the source-sensor distance up to ~60 mm, small x/y
-    errors. Orientation: the same paper found the orientation error "residual" in that cell, so the default
-    is the LIBERTY's datasheet figure (0.15 deg RMS static accuracy), rounded up: 0.1 deg RMS per axis of
-    slow error (0.17 deg for the rotation) plus 0.05 deg per axis of white noise (the corpus's static
-    sensors jitter by <= 0.02 deg and wander by <= 0.12 deg over 8 s). :meth:`distorted` is a cell with
-    field distortion at the level of the FASTRAK study (after calibration < 1.2 deg within 1.2 m): five
-    times the slow error. docs/capture.md gives the sources and what each level does to the program.
+    errors. Orientation: 0.5 deg RMS per axis of slow error (0.87 deg for the rotation, maxima ~2-2.6 deg over
+    a bead) plus 0.2 deg white noise: the low end of the paper's 1-5 deg captured-orientation error, near
+    the FASTRAK study's < 1.2 deg within 1.2 m after calibration. :meth:`datasheet` is a tracker at the
+    LIBERTY's specified accuracy (0.15 deg RMS static), rounded up. docs/capture.md gives the sources and
+    docs/skill-and-planning.md what each level does to the program.
 
     Attributes
     ----------
@@ -133,8 +132,8 @@ class TrackerModel:
     z_error_distance: float = 1.0
     xy_bias: tuple[float, float] = (0.002, -0.0015)
     position_noise: float = 0.0002
-    orientation_noise: float = float(np.radians(0.05))
-    orientation_drift: float = float(np.radians(0.1))
+    orientation_noise: float = float(np.radians(0.2))
+    orientation_drift: float = float(np.radians(0.5))
     dropout_rate: float = 0.1
     dropout_max_frames: int = 6
     repeat_fraction: float = 0.02
@@ -142,10 +141,11 @@ class TrackerModel:
     out_of_map_distance: float = float("inf")
 
     @classmethod
-    def distorted(cls) -> TrackerModel:
-        """A cell with orientation distortion at the FASTRAK study's level: 0.5 deg RMS slow error per axis
-        (0.87 deg for the rotation, up to ~2.6 deg), 0.2 deg white noise; positions as the default."""
-        return cls(orientation_noise=float(np.radians(0.2)), orientation_drift=float(np.radians(0.5)))
+    def datasheet(cls) -> TrackerModel:
+        """A tracker at the LIBERTY's specified orientation accuracy (0.15 deg RMS static), rounded up:
+        0.1 deg RMS per axis of slow error (0.17 deg for the rotation), 0.05 deg white noise (the corpus's
+        still sensors jitter by <= 0.02 deg); positions as the default."""
+        return cls(orientation_noise=float(np.radians(0.05)), orientation_drift=float(np.radians(0.1)))
 
     @classmethod
     def ideal(cls) -> TrackerModel:
