@@ -22,7 +22,6 @@ from scipy.spatial.transform import Rotation
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 import sim_cases as C
 from hp6glue import frames, plan, skill
-from hp6glue.capture import simulate as sim
 from hp6glue.cell import load_cell
 
 
@@ -62,7 +61,7 @@ def budget(rec, cell, robot, beads):
         return skill.path_frames(tt, nn) @ skill.angles_to_matrix(*ang)
 
     out["smooth"] = err(target(R_raw), R_true)
-    tp = skill.transfer_skill(C.demo_of(rec), beads, cell, calibration=C.Calib(rec.T_marker_tip))
+    tp, _, f = C.run_case(rec, cell, robot, beads)
     R_reg = tp.registration.T_work_source[:3, :3] @ R_meas_src
     out["reg"] = err(target(R_reg), R_true)
     T_dense = tp.profiles[0][2]
@@ -74,14 +73,6 @@ def budget(rec, cell, robot, beads):
     fits = np.where(late, jj > 0.25 * len(T_dense), jj < 0.75 * len(T_dense))
     j = jj[np.arange(len(pt)), np.argmax(fits, axis=1)]
     out["skill"] = err(T_dense[j, :3, :3], R_true)
-    prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
-    f = plan.score_fidelity(
-        prog,
-        *C.truth_arrays(rec),
-        T_work_source_true=C.biased_truth(rec),
-        robot=robot,
-        true_path_work=sim.bead_line(rec),
-    )
     out["program"] = f
     return out
 
@@ -89,14 +80,10 @@ def budget(rec, cell, robot, beads):
 def main():
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 5
     profile = sys.argv[2] if len(sys.argv) > 2 else "default"
-    tracker = {"default": sim.TrackerModel, "datasheet": sim.TrackerModel.datasheet}[profile]()
     cell = load_cell()
     robot = plan.robot_for_cell(cell)
     beads = C.example_beads()
-    bp = beads[0]
-    ex = sim.simulate_demonstration(bp.points, bp.normals, closed=bp.closed, tracker=tracker, seed=3)
-    cases = [("example", ex)]
-    cases += [(f"random {i}", C.random_case(i, tracker=tracker)) for i in range(n)]
+    cases = C.cases(C.TRACKERS[profile](), n)
     print(f"tracker: {profile}")
     print("case | raw | smooth | reg | skill | program")
     for name, rec in cases:

@@ -13,25 +13,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 import sim_cases as C
-from hp6glue import plan, skill
-from hp6glue.capture import simulate as sim
+from hp6glue import plan
 from hp6glue.cell import load_cell
 
 
 def main() -> None:
     profile = sys.argv[1] if len(sys.argv) > 1 else "default"
-    tracker = {"default": sim.TrackerModel, "datasheet": sim.TrackerModel.datasheet}[profile]()
     cell = load_cell()
     robot = plan.robot_for_cell(cell)
     beads = C.example_beads()
-    bp = beads[0]
-    cases = [
-        (
-            "example (default skill, seed 3)",
-            sim.simulate_demonstration(bp.points, bp.normals, closed=bp.closed, tracker=tracker, seed=3),
-        )
-    ]
-    cases += [(f"random {i}", C.random_case(i, tracker=tracker)) for i in range(20)]
     print(f"tracker: {profile}\n")
     print(
         "| case | passed | waypoints | position max mm | tracker alone RMS deg | orientation RMS / max deg "
@@ -39,16 +29,8 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
     F = []
-    for name, rec in cases:
-        tp = skill.transfer_skill(C.demo_of(rec), beads, cell, calibration=C.Calib(rec.T_marker_tip))
-        prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
-        f = plan.score_fidelity(
-            prog,
-            *C.truth_arrays(rec),
-            T_work_source_true=C.biased_truth(rec),
-            robot=robot,
-            true_path_work=sim.bead_line(rec),
-        )
+    for name, rec in C.cases(C.TRACKERS[profile]()):
+        tp, prog, f = C.run_case(rec, cell, robot, beads)
         floor = C.tracker_orientation_rms_deg(rec)
         raw_mm = C.pose_error(tp.registration.T_work_source, np.linalg.inv(rec.T_source_work))[0] * 1e3
         if name.startswith("random"):

@@ -12,7 +12,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hp6glue import cad, frames
+from hp6glue import cad, frames, plan, skill
 from hp6glue.capture import simulate as sim
 
 
@@ -107,3 +107,31 @@ def tracker_orientation_rms_deg(rec) -> float:
     R_true = frames.quat_to_matrix(rec.gun_quaternion)[kf[on]]
     e = (Rotation.from_matrix(R_work).inv() * Rotation.from_matrix(R_true)).magnitude()
     return float(np.rad2deg(np.sqrt(np.mean(e**2))))
+
+
+def run_case(rec, cell, robot, beads):
+    """Demonstration -> tool path -> program (collisions not checked) -> fidelity against the truth, as the
+    fidelity tests and benchmarks score it: returns (tool_path, program, fidelity)."""
+    tp = skill.transfer_skill(demo_of(rec), beads, cell, calibration=Calib(rec.T_marker_tip))
+    prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
+    f = plan.score_fidelity(
+        prog,
+        *truth_arrays(rec),
+        T_work_source_true=biased_truth(rec),
+        robot=robot,
+        true_path_work=sim.bead_line(rec),
+    )
+    return tp, prog, f
+
+
+#: the tracker error models the fidelity tests and benchmarks compare (docs/capture.md)
+TRACKERS = {"default": sim.TrackerModel, "datasheet": sim.TrackerModel.datasheet}
+
+
+def cases(tracker, n: int = 20):
+    """The example (default skill, seed 3) and random cases 0..n-1 with the given tracker: [(name, rec)]."""
+    bp = example_beads()[0]
+    ex = sim.simulate_demonstration(bp.points, bp.normals, closed=bp.closed, tracker=tracker, seed=3)
+    return [("example (default skill, seed 3)", ex)] + [
+        (f"random {i}", random_case(i, tracker=tracker)) for i in range(n)
+    ]

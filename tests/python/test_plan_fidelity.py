@@ -19,15 +19,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hp6glue import plan, skill
-from hp6glue.capture import simulate as sim
+from hp6glue import plan
 from hp6glue.cell import load_cell
 
 sys.path.insert(0, str(Path(__file__).parent))
 import sim_cases as C
 
 SEEDS = range(20)
-TRACKERS = {"default": sim.TrackerModel, "datasheet": sim.TrackerModel.datasheet}
+TRACKERS = C.TRACKERS
 
 
 @pytest.fixture(scope="module")
@@ -39,15 +38,7 @@ def scores():
     for name, tracker in TRACKERS.items():
         for seed in SEEDS:
             rec = C.random_case(seed, tracker=tracker())
-            tp = skill.transfer_skill(C.demo_of(rec), beads, cell, calibration=C.Calib(rec.T_marker_tip))
-            prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
-            f = plan.score_fidelity(
-                prog,
-                *C.truth_arrays(rec),
-                T_work_source_true=C.biased_truth(rec),
-                robot=robot,
-                true_path_work=sim.bead_line(rec),
-            )
+            _, prog, f = C.run_case(rec, cell, robot, beads)
             out[name, seed] = (prog, f, C.tracker_orientation_rms_deg(rec))
     return out
 
