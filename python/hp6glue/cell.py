@@ -318,6 +318,15 @@ class ProcessConfig:
     fit_waypoint_orientations : bool
         Fit the waypoints' orientations so the MOVL slerp is closest to the profile in least squares
         (within the angle tolerance), instead of taking the profile's values at the waypoints.
+    estimate_tilt_error : bool
+        Estimate the tracker's slow orientation error (its components in the plane of the glass) from the
+        nozzle tip's height above the glass, and remove it (``hp6glue.skill.estimate_tilt_error``).
+    tilt_error_time_scale : float
+        Shortest time scale (s) of that error: the knot spacing of its spline.
+    tilt_error_prior : float
+        RMS (rad) expected of that error, per component.
+    demo_height_noise : float
+        RMS (m) of the worker's own nozzle height changes (and the z-error model's residual) over the bead.
     """
 
     standoff: float = 0.003
@@ -328,6 +337,10 @@ class ProcessConfig:
     orientation_smoothing_length: float = 0.002
     demo_standoff: float = 0.0
     fit_waypoint_orientations: bool = True
+    estimate_tilt_error: bool = True
+    tilt_error_time_scale: float = 2.0
+    tilt_error_prior: float = math.radians(1.0)
+    demo_height_noise: float = 0.001
 
 
 @dataclass(frozen=True)
@@ -748,12 +761,19 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             "orientation_smoothing_length_mm",
             "demo_standoff_mm",
             "fit_waypoint_orientations",
+            "estimate_tilt_error",
+            "tilt_error_time_scale_s",
+            "tilt_error_prior_deg",
+            "demo_height_noise_mm",
         },
     )
     d = ProcessConfig()
-    fit = t.get("fit_waypoint_orientations", d.fit_waypoint_orientations)
-    if not isinstance(fit, bool):
-        raise ctx.fail(f"{s}.fit_waypoint_orientations", f"expected true or false, got {fit!r}")
+
+    def flag(key: str, default: bool) -> bool:
+        v = t.get(key, default)
+        if not isinstance(v, bool):
+            raise ctx.fail(f"{s}.{key}", f"expected true or false, got {v!r}")
+        return v
 
     def milli(key: str, default: float, hi: float, lo_open: bool = False) -> float:
         """A mm or mm/s key, in m or m/s."""
@@ -769,7 +789,26 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             "orientation_smoothing_length_mm", d.orientation_smoothing_length, 1000.0
         ),
         demo_standoff=milli("demo_standoff_mm", d.demo_standoff, 100.0),
-        fit_waypoint_orientations=fit,
+        fit_waypoint_orientations=flag("fit_waypoint_orientations", d.fit_waypoint_orientations),
+        estimate_tilt_error=flag("estimate_tilt_error", d.estimate_tilt_error),
+        tilt_error_time_scale=_number(
+            ctx,
+            f"{s}.tilt_error_time_scale_s",
+            t.get("tilt_error_time_scale_s", d.tilt_error_time_scale),
+            lo=0.1,
+            hi=600.0,
+        ),
+        tilt_error_prior=math.radians(
+            _number(
+                ctx,
+                f"{s}.tilt_error_prior_deg",
+                t.get("tilt_error_prior_deg", math.degrees(d.tilt_error_prior)),
+                lo=0.0,
+                hi=30.0,
+                lo_open=True,
+            )
+        ),
+        demo_height_noise=milli("demo_height_noise_mm", d.demo_height_noise, 100.0, lo_open=True),
     )
 
 

@@ -910,6 +910,139 @@ def associate(
     return out
 
 
+def _bspline_basis(t: Array, t0: float, spacing: float, n: int) -> tuple[NDArray[np.intp], Array]:
+    """Uniform cubic B-spline basis on knots ``t0 + k * spacing`` (k = -1 .. n - 2): for each time, the first of
+    its 4 non-zero basis functions (N,) and their values (N, 4). Times outside are clamped."""
+    x = np.clip((np.asarray(t, dtype=np.float64) - t0) / spacing, 0.0, n - 3 - 1e-9)
+    k = np.floor(x).astype(np.intp)
+    u = x - k
+    B = np.stack(
+        [(1 - u) ** 3 / 6, (3 * u**3 - 6 * u**2 + 4) / 6, (-3 * u**3 + 3 * u**2 + 3 * u + 1) / 6, u**3 / 6],
+        axis=1,
+    )
+    return k, B
+
+
+@dataclass(frozen=True)
+class TiltEstimate:
+    """The tracker's slow orientation error seen through the tip's height above the glass.
+
+    Attributes
+    ----------
+    t0, spacing : float
+        First knot time and knot spacing (s) of the cubic B-spline.
+    coefficients : ndarray (K, 3)
+        Spline coefficients of the error rotation vector (rad, work frame): ``R_measured = exp(e(t)) R_true``.
+    residual_rms : float
+        RMS (m) of the height residual left after the model.
+    explained_rms : float
+        RMS (m) of the height the model attributes to the orientation error.
+    samples : int
+    """
+
+    t0: float
+    spacing: float
+    coefficients: Array
+    residual_rms: float
+    explained_rms: float
+    samples: int
+
+    def at(self, t: Array) -> Array:
+        """Error rotation vectors (N, 3), rad, work frame, at times (N,) s (held beyond the fitted span)."""
+        k, B = _bspline_basis(t, self.t0, self.spacing, len(self.coefficients))
+        return np.einsum("nj,njc->nc", B, self.coefficients[k[:, None] + np.arange(4)])
+
+
+def estimate_tilt_error(
+    t: Array,
+    height: Array,
+    lever_x_normal: Array,
+    *,
+    spacing: float = 2.0,
+    prior: float = math.radians(2.0),
+    noise: float = 0.001,
+    iterations: int = 3,
+    bin_time: float = 0.25,
+) -> TiltEstimate:
+    """Fit the tracker's slow orientation error to the nozzle tip's height above the glass.
+
+    The worker's nozzle rides at a steady height over the bead line, so what the measured tip height does
+    beyond that comes mostly from the tracker: an orientation error ``e`` swings the tip about the sensor by
+    ``e x r`` (``r`` the sensor-to-tip lever, ~0.16 m), i.e. a height ``e . (r x n)``. Each sample sees one
+    in-plane component of ``e``; as the gun turns with the path the component turns too, so a smooth ``e(t)``
+    is observable in the plane of the glass (its component about the normal is not: the prior keeps it 0).
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        Sample times (s), increasing.
+    height : ndarray (N,)
+        Measured tip height above the bead line minus the worker's stand-off (m).
+    lever_x_normal : ndarray (N, 3)
+        ``r x n`` per sample: lever (m, work frame) crossed with the surface normal.
+    spacing : float
+        Knot spacing of the error's cubic B-spline (s): the shortest time scale the error is allowed to have.
+    prior : float
+        RMS (rad) expected of the error, per component (ridge); also bounds it where the data say little.
+    noise : float
+        RMS (m) of what else moves the tip's height (the hand, the z-error model's residual), per
+        ``bin_time`` average: with ``prior`` it sets the balance of data and prior, and the Huber threshold
+        (IRLS) against outliers.
+    bin_time : float
+        The samples are averaged over bins this long (s) and each bin counts as one observation.
+
+    Returns
+    -------
+    TiltEstimate
+    """
+    t = np.asarray(t, dtype=np.float64)
+    h = np.asarray(height, dtype=np.float64)
+    J = np.asarray(lever_x_normal, dtype=np.float64)
+    n_samples = len(t)
+    # What else moves the height (the hand, the z model) is correlated over a fraction of a second, not white:
+    # one observation per bin, so many samples of one slow wobble do not outvote the prior.
+    b = np.floor((t - t[0]) / bin_time).astype(np.intp)
+    cnt = np.bincount(b)
+    ok = cnt > 0
+    t = (np.bincount(b, t) / np.maximum(cnt, 1))[ok]
+    h = (np.bincount(b, h) / np.maximum(cnt, 1))[ok]
+    J = np.stack([np.bincount(b, J[:, c]) / np.maximum(cnt, 1) for c in range(3)], axis=1)[ok]
+    t0 = float(t[0]) - spacing
+    n = math.ceil((float(t[-1]) - t0) / spacing) + 3
+    k, B = _bspline_basis(t, t0, spacing, n)
+    cols = (k[:, None] + np.arange(4))[:, :, None] * 3 + np.arange(3)  # (N, 4, 3) unknown index
+    A = B[:, :, None] * J[:, None, :]  # (N, 4, 3) design values
+    cols, A = cols.reshape(len(t), 12), A.reshape(len(t), 12)
+    m = 3 * n
+    # smoothness: second differences of the coefficient sequence, weighted like the ridge
+    D = np.zeros((n - 2, n))
+    D[np.arange(n - 2), np.arange(n - 2)] = 1.0
+    D[np.arange(n - 2), np.arange(1, n - 1)] = -2.0
+    D[np.arange(n - 2), np.arange(2, n)] = 1.0
+    P = np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
+    w = np.ones(len(t))
+    x = np.zeros(m)
+    for _ in range(iterations):
+        H = np.zeros((m, m))
+        g = np.zeros(m)
+        wa = A * (w / noise**2)[:, None]
+        np.add.at(H, (cols[:, :, None], cols[:, None, :]), wa[:, :, None] * A[:, None, :])
+        np.add.at(g, cols, wa * h[:, None])
+        x = np.linalg.solve(H + P, g)
+        r = h - np.sum(A * x[cols], axis=1)
+        c = 2.0 * noise
+        w = np.where(np.abs(r) <= c, 1.0, c / np.maximum(np.abs(r), 1e-300))
+    fit = np.sum(A * x[cols], axis=1)
+    return TiltEstimate(
+        t0,
+        spacing,
+        x.reshape(n, 3),
+        float(np.sqrt(np.mean((h - fit) ** 2))),
+        float(np.sqrt(np.mean(fit**2))),
+        n_samples,
+    )
+
+
 # ---- profiles --------------------------------------------------------------------------------------
 
 
@@ -1431,6 +1564,47 @@ def _demo_arrays(demonstration: Any, T_marker_tip: Array | None) -> tuple[Array,
     return t, p, R, sensor
 
 
+def _tilt_from_height(
+    t: Array,
+    p_work: Array,
+    lever: Array,
+    assocs: Sequence[BeadAssociation],
+    paths: Sequence[DensePath],
+    proc: Any,
+) -> TiltEstimate | None:
+    """:func:`estimate_tilt_error` on the bead samples of the associations (None without a lever arm)."""
+    idx, hs, js = [], [], []
+    for a in assocs:
+        dp = paths[a.bead].reversed() if a.reversed else paths[a.bead]
+        pts, _, nn = dp.at(a.s)
+        i = a.sample_index
+        idx.append(i)
+        hs.append(np.sum((p_work[i] - pts) * nn, axis=1) - proc.demo_standoff)
+        js.append(np.cross(lever[i], nn))
+    i = np.concatenate(idx)
+    if len(i) < 50 or float(np.median(np.linalg.norm(lever[i], axis=1))) < 0.01:
+        return None
+    order = np.argsort(t[i], kind="stable")
+    args = (t[i][order], np.concatenate(hs)[order], np.concatenate(js)[order])
+    est = estimate_tilt_error(
+        *args, spacing=proc.tilt_error_time_scale, prior=proc.tilt_error_prior, noise=proc.demo_height_noise
+    )
+    if est.residual_rms > proc.demo_height_noise:
+        # the height moves more than configured: weigh the data by what is seen, so the prior holds more
+        est = estimate_tilt_error(
+            *args, spacing=proc.tilt_error_time_scale, prior=proc.tilt_error_prior, noise=est.residual_rms
+        )
+    return est
+
+
+def _nearest_normals(paths: Sequence[DensePath], p_work: Array) -> tuple[Array, Array]:
+    """Nearest dense path point of any bead to each position (N, 3): (distances (N,), normals (N, 3))."""
+    pts = np.concatenate([dp.points for dp in paths])
+    nrm = np.concatenate([dp.normals for dp in paths])
+    d, j = cKDTree(pts).query(p_work)
+    return d, nrm[j]
+
+
 def _calibration_T(calibration: Any) -> Array:
     if calibration is None:
         raise ValueError("no calibration")
@@ -1512,6 +1686,45 @@ def transfer_skill(
     assocs = associate(t, p_work, paths, min_speed=proc.min_bead_speed)
     if not assocs:
         raise ValidationError("no bead was demonstrated: the gun never moved along a bead path")
+    tilt = None
+    if proc.estimate_tilt_error:
+        sensor_work = reg.tip_in_work(p_sensor, p_sensor)
+        lever = p_work - sensor_work
+        tilt = _tilt_from_height(t, p_work, lever, assocs, paths, proc)
+        if tilt is not None and tilt.explained_rms > tilt.residual_rms:
+            # only the beads (and a second either side) are corrected and associated again: the rest of a long
+            # recording (approach, waiting) is not used
+            w = np.flatnonzero(
+                (t >= min(a.t_start for a in assocs) - 1.0) & (t <= max(a.t_end for a in assocs) + 1.0)
+            )
+            # correct only the component each sample sees (about r x n): the rest is the prior's guess
+            _, nn = _nearest_normals(paths, p_work[w])
+            u = np.cross(lever[w], nn)
+            u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+            e = np.sum(tilt.at(t[w]) * u, axis=1, keepdims=True) * u
+            fix = Rotation.from_rotvec(-e)
+            R_work, p_work = R_work.copy(), p_work.copy()
+            R_work[w] = fix.as_matrix() @ R_work[w]
+            p_work[w] = sensor_work[w] + fix.apply(lever[w])
+            assocs = [
+                dataclasses.replace(a, sample_index=w[a.sample_index])
+                for a in associate(t[w], p_work[w], paths, min_speed=proc.min_bead_speed)
+            ]
+            if not assocs:
+                raise ValidationError("no bead was demonstrated: the gun never moved along a bead path")
+            on = np.searchsorted(w, np.concatenate([a.sample_index for a in assocs]))
+            ed = np.degrees(np.linalg.norm(e[on], axis=1))
+            notes.append(
+                f"tracker tilt error estimated from the tip's height over the glass and removed: "
+                f"{np.sqrt(np.mean(ed**2)):.2f} deg RMS (max {ed.max():.2f}); it explains "
+                f"{tilt.explained_rms * 1e3:.2f} mm RMS of the height, {tilt.residual_rms * 1e3:.2f} mm remain"
+            )
+        elif tilt is not None:
+            notes.append(
+                f"tracker tilt error not removed: the tip's height over the glass varies by "
+                f"{tilt.residual_rms * 1e3:.2f} mm RMS beyond the {tilt.explained_rms * 1e3:.2f} mm a tilt error "
+                f"would explain (the worker's own height changes dominate)"
+            )
 
     poses, speeds, kinds, beads_idx, s_list, ang_list, free_list = [], [], [], [], [], [], []
     events: list[GunEvent] = []

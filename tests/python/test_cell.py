@@ -125,6 +125,8 @@ def test_base_work_transform_chain(tmp_path):
         ("[[adjustments.range]]\ns_from_mm = 200\ns_to_mm = 100", "adjustments.range[0].s_to_mm", "exceed"),
         ("[robot]\nmodel = 'urdf'", "robot.urdf", "missing"),
         ("[process]\nfit_waypoint_orientations = 1", "process.fit_waypoint_orientations", "true or false"),
+        ("[process]\nestimate_tilt_error = 'yes'", "process.estimate_tilt_error", "true or false"),
+        ("[process]\ntilt_error_prior_deg = 0", "process.tilt_error_prior_deg", "outside"),
     ],
 )
 def test_bad_key_or_value_names_key_and_file(tmp_path, extra, key, words):

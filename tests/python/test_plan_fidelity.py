@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from hp6glue import plan
+from hp6glue.capture import simulate as sim
 from hp6glue.cell import load_cell
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -64,7 +65,7 @@ def test_random_demonstration(scores, tracker, seed):
         assert floor > 0.8, floor
         assert f.axis_rms_deg <= 1.0 and f.axis_max_deg <= 3.0, f
         # corners turn the slow error into a shift along the path (docs): the pipeline's share is larger
-        assert pipeline_share(f, floor) <= 0.9, (f, floor)
+        assert pipeline_share(f, floor) <= 0.8, (f, floor)
         # the same shift, varying in time, reads as speed
         assert f.speed_rms_interior_pct <= 6.5 and f.speed_rms_pct <= 9.0, f
 
@@ -80,4 +81,29 @@ def test_aggregate(scores, tracker):
     if tracker == "datasheet":
         assert ori <= 0.5 and ax <= 0.35, (ori, ax)
     else:
-        assert ori <= 1.15 and ax <= 0.85, (ori, ax)
+        assert ori <= 1.05 and ax <= 0.7, (ori, ax)
+
+
+def test_tilt_error_estimate_helps_a_steady_hand_and_stands_down_for_an_unsteady_one():
+    """The tracker's tilt error read from the tip's height (skill.estimate_tilt_error) lowers the error against
+    the truth when the worker holds the nozzle height steady, and is not applied when the hand's own height
+    changes dominate."""
+    import dataclasses
+
+    cell = load_cell()
+    robot = plan.robot_for_cell(cell)
+    beads = C.example_beads()
+    off = dataclasses.replace(cell, process=dataclasses.replace(cell.process, estimate_tilt_error=False))
+    for seed in (1, 4):
+        rec = C.random_case(seed)
+        tp, _, f_on = C.run_case(rec, cell, robot, beads)
+        assert any("tilt error estimated" in n for n in tp.notes), tp.notes
+        f_off = C.run_case(rec, off, robot, beads)[2]
+        assert f_on.orientation_rms_deg < f_off.orientation_rms_deg - 0.05, (f_on, f_off)
+        assert f_on.axis_rms_deg < f_off.axis_rms_deg - 0.05, (f_on, f_off)
+    bp = beads[0]
+    shaky = sim.simulate_demonstration(
+        bp.points, bp.normals, closed=bp.closed, skill=sim.SkillModel(height_wander=0.004), seed=2
+    )
+    tp, _, _ = C.run_case(shaky, cell, robot, beads)
+    assert any("tilt error not removed" in n for n in tp.notes), tp.notes

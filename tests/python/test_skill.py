@@ -245,6 +245,50 @@ def test_fitted_waypoint_orientations_stay_within_the_tolerance_on_random_profil
         assert np.sqrt(np.mean(fit**2)) <= np.sqrt(np.mean(chord**2)) + 1e-12
 
 
+def _tilt_case(noise, seed=0, turning=True):
+    """Synthetic heights: a slow in-plane error e(t) seen through a 0.16 m lever lying in the glass plane that
+    turns with the path heading (four 90 deg corners over 60 s), plus white height noise (m)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 60.0, 1 / 240)
+    heading = (np.floor(t / 15.0) + np.clip((t % 15.0) / 2.0, 0, 1)) * (np.pi / 2) if turning else 0 * t
+    lever = 0.16 * np.column_stack([np.cos(heading), np.sin(heading), 0 * t])
+    n = np.array([0.0, 0.0, 1.0])
+    e = np.zeros((len(t), 3))
+    for c in range(2):  # in-plane components, periods 8-30 s, 0.5 deg RMS each
+        f, ph = rng.uniform(1 / 30, 1 / 8, 3), rng.uniform(0, 2 * np.pi, 3)
+        e[:, c] = np.radians(0.5) * np.sqrt(2 / 3) * np.sin(2 * np.pi * f * t[:, None] + ph).sum(axis=1)
+    J = np.cross(lever, n)
+    h = np.sum(e * J, axis=1) + rng.normal(0, noise, len(t))
+    return t, h, J, e
+
+
+def test_tilt_error_is_recovered_where_the_height_sees_it():
+    t, h, J, e = _tilt_case(noise=0.0005)
+    est = skill.estimate_tilt_error(t, h, J, spacing=2.0, prior=math.radians(1.0), noise=0.001)
+    u = J / np.linalg.norm(J, axis=1, keepdims=True)
+    seen_true = np.sum(e * u, axis=1)
+    seen_est = np.sum(est.at(t) * u, axis=1)
+    # the component each sample sees: within a fifth of its own size
+    assert np.sqrt(np.mean((seen_est - seen_true) ** 2)) < 0.2 * np.sqrt(np.mean(seen_true**2))
+    # and the model explains the height the error makes
+    assert est.explained_rms > 2 * est.residual_rms
+    # the normal component is never seen: the prior keeps it at zero
+    assert np.abs(est.at(t)[:, 2]).max() < 1e-9
+    # on a path that never turns, one in-plane component is never seen either
+    t, h, J, e = _tilt_case(noise=0.0005, turning=False)
+    est = skill.estimate_tilt_error(t, h, J, spacing=2.0, prior=math.radians(1.0), noise=0.001)
+    assert np.abs(est.at(t)[:, 0]).max() < 1e-9 and np.abs(e[:, 0]).max() > math.radians(0.5)
+    assert np.sqrt(np.mean((est.at(t)[:, 1] - e[:, 1]) ** 2)) < 0.2 * np.sqrt(np.mean(e[:, 1] ** 2))
+
+
+def test_tilt_error_is_held_by_the_prior_when_the_height_is_all_noise():
+    t, h, J, e = _tilt_case(noise=0.004)
+    h = h - np.sum(e * J, axis=1)  # nothing but noise left
+    est = skill.estimate_tilt_error(t, h, J, spacing=2.0, prior=math.radians(1.0), noise=0.004)
+    assert est.explained_rms < est.residual_rms  # the gate in transfer_skill would not apply it
+    assert np.degrees(np.linalg.norm(est.at(t), axis=1)).max() < 0.3
+
+
 # ---- the whole transfer ---------------------------------------------------------------------------------
 
 
