@@ -322,7 +322,8 @@ class ProcessConfig:
         Estimate the tracker's slow orientation error (its components in the plane of the glass) from the
         nozzle tip's height above the glass, and remove it (``hp6glue.skill.estimate_tilt_error``).
     tilt_error_time_scale : float
-        Shortest time scale (s) of that error: the knot spacing of its spline.
+        Shortest time scale (s) of that error: the knot spacing of its spline (at least 0.5 s: twice the
+        0.25 s averaging of the heights).
     tilt_error_prior : float
         RMS (rad) expected of that error, per component.
     demo_height_noise : float
@@ -795,7 +796,7 @@ def _parse_process(ctx: _Ctx, t: Mapping[str, Any]) -> ProcessConfig:
             ctx,
             f"{s}.tilt_error_time_scale_s",
             t.get("tilt_error_time_scale_s", d.tilt_error_time_scale),
-            lo=0.1,
+            lo=0.5,
             hi=600.0,
         ),
         tilt_error_prior=math.radians(

@@ -925,7 +925,7 @@ def _bspline_basis(t: Array, t0: float, spacing: float, n: int) -> tuple[NDArray
 
 @dataclass(frozen=True)
 class TiltEstimate:
-    """The tracker's slow orientation error seen through the tip's height above the glass.
+    """The tracker's slow orientation error seen through the tip's height above the glass, over one bead.
 
     Attributes
     ----------
@@ -933,16 +933,21 @@ class TiltEstimate:
         First knot time and knot spacing (s) of the cubic B-spline.
     coefficients : ndarray (K, 3)
         Spline coefficients of the error rotation vector (rad, work frame): ``R_measured = exp(e(t)) R_true``.
+    offset : float
+        Constant height (m) fitted with it and not attributed to the tracker's tilt (a stand-off or tip length
+        not as configured).
     residual_rms : float
-        RMS (m) of the height residual left after the model.
+        RMS (m) of the height left after the model, over the ``bin_time`` means the fit used.
     explained_rms : float
-        RMS (m) of the height the model attributes to the orientation error.
+        RMS (m) over the same means of the height the model attributes to the orientation error.
     samples : int
+        Samples the fit used (before binning).
     """
 
     t0: float
     spacing: float
     coefficients: Array
+    offset: float
     residual_rms: float
     explained_rms: float
     samples: int
@@ -959,18 +964,21 @@ def estimate_tilt_error(
     lever_x_normal: Array,
     *,
     spacing: float = 2.0,
-    prior: float = math.radians(2.0),
+    prior: float = math.radians(1.0),
     noise: float = 0.001,
     iterations: int = 3,
     bin_time: float = 0.25,
+    nuisance: Array | None = None,
 ) -> TiltEstimate:
-    """Fit the tracker's slow orientation error to the nozzle tip's height above the glass.
+    """Fit the tracker's slow orientation error to the nozzle tip's height above the glass (one bead).
 
     The worker's nozzle rides at a steady height over the bead line, so what the measured tip height does
     beyond that comes mostly from the tracker: an orientation error ``e`` swings the tip about the sensor by
-    ``e x r`` (``r`` the sensor-to-tip lever, ~0.16 m), i.e. a height ``e . (r x n)``. Each sample sees one
-    in-plane component of ``e``; as the gun turns with the path the component turns too, so a smooth ``e(t)``
-    is observable in the plane of the glass (its component about the normal is not: the prior keeps it 0).
+    ``e x r`` (``r`` the sensor-to-tip lever), i.e. a height ``e . (r x n)``. Each sample sees only the
+    component of ``e`` along ``r x n``; as the gun turns with the path that direction turns too, so over the
+    corners of a bead a smooth ``e(t)`` is seen in more than one direction of the glass plane, but never about
+    the normal. Fitted: ``height = offset + e(t) . (r x n)``, ``e`` a cubic B-spline in time with a ridge and a
+    second-difference penalty, both scaled by ``prior``; the offset and the ``nuisance`` terms are free.
 
     Parameters
     ----------
@@ -979,17 +987,23 @@ def estimate_tilt_error(
     height : ndarray (N,)
         Measured tip height above the bead line minus the worker's stand-off (m).
     lever_x_normal : ndarray (N, 3)
-        ``r x n`` per sample: lever (m, work frame) crossed with the surface normal.
+        ``r x n`` per sample: lever (m, work frame) crossed with the unit surface normal.
     spacing : float
         Knot spacing of the error's cubic B-spline (s): the shortest time scale the error is allowed to have.
     prior : float
-        RMS (rad) expected of the error, per component (ridge); also bounds it where the data say little.
+        Scale (rad) of the error per component: the ridge on the spline coefficients and on their second
+        differences is ``1 / prior**2`` each, so where the data say little the error stays well inside it.
     noise : float
         RMS (m) of what else moves the tip's height (the hand, the z-error model's residual), per
-        ``bin_time`` average: with ``prior`` it sets the balance of data and prior, and the Huber threshold
-        (IRLS) against outliers.
+        ``bin_time`` mean: with ``prior`` it sets the balance of data and prior, and the Huber threshold
+        (2 noise, IRLS) against outliers.
+    iterations : int
+        IRLS passes.
     bin_time : float
         The samples are averaged over bins this long (s) and each bin counts as one observation.
+    nuisance : ndarray (N, Q), optional
+        Other height terms fitted freely and not attributed to the tracker, e.g. the z-error model's own
+        basis (a misfit of that model is then not read as tilt).
 
     Returns
     -------
@@ -1007,38 +1021,41 @@ def estimate_tilt_error(
     t = (np.bincount(b, t) / np.maximum(cnt, 1))[ok]
     h = (np.bincount(b, h) / np.maximum(cnt, 1))[ok]
     J = np.stack([np.bincount(b, J[:, c]) / np.maximum(cnt, 1) for c in range(3)], axis=1)[ok]
+    Z = np.ones((n_samples, 1)) if nuisance is None else np.column_stack([np.ones(n_samples), nuisance])
+    Z = np.stack([np.bincount(b, Z[:, c]) / np.maximum(cnt, 1) for c in range(Z.shape[1])], axis=1)[ok]
+    nz = Z.shape[1]
     t0 = float(t[0]) - spacing
     n = math.ceil((float(t[-1]) - t0) / spacing) + 3
     k, B = _bspline_basis(t, t0, spacing, n)
-    cols = (k[:, None] + np.arange(4))[:, :, None] * 3 + np.arange(3)  # (N, 4, 3) unknown index
-    A = B[:, :, None] * J[:, None, :]  # (N, 4, 3) design values
-    cols, A = cols.reshape(len(t), 12), A.reshape(len(t), 12)
-    m = 3 * n
-    # smoothness: second differences of the coefficient sequence, weighted like the ridge
-    D = np.zeros((n - 2, n))
-    D[np.arange(n - 2), np.arange(n - 2)] = 1.0
-    D[np.arange(n - 2), np.arange(1, n - 1)] = -2.0
-    D[np.arange(n - 2), np.arange(2, n)] = 1.0
-    P = np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
+    m = 3 * n + nz  # spline coefficients, then the offset and the nuisance terms
+    cols = np.concatenate([((k[:, None] + np.arange(4))[:, :, None] * 3 + np.arange(3)).reshape(len(t), 12),
+                           np.broadcast_to(3 * n + np.arange(nz), (len(t), nz))], axis=1)  # fmt: skip
+    A = np.concatenate([(B[:, :, None] * J[:, None, :]).reshape(len(t), 12), Z], axis=1)
+    D = np.diff(np.eye(n), 2, axis=0)
+    P = np.zeros((m, m))
+    P[: 3 * n, : 3 * n] = np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
+    P[3 * n :, 3 * n :] = 1e-12 * np.eye(nz)  # free; a term the data do not vary stays 0
     w = np.ones(len(t))
     x = np.zeros(m)
     for _ in range(iterations):
-        H = np.zeros((m, m))
-        g = np.zeros(m)
         wa = A * (w / noise**2)[:, None]
+        H = P.copy()
+        g = np.zeros(m)
         np.add.at(H, (cols[:, :, None], cols[:, None, :]), wa[:, :, None] * A[:, None, :])
         np.add.at(g, cols, wa * h[:, None])
-        x = np.linalg.solve(H + P, g)
+        x = np.linalg.solve(H, g)
         r = h - np.sum(A * x[cols], axis=1)
         c = 2.0 * noise
         w = np.where(np.abs(r) <= c, 1.0, c / np.maximum(np.abs(r), 1e-300))
-    fit = np.sum(A * x[cols], axis=1)
+    tilt = np.sum(A[:, :12] * x[cols[:, :12]], axis=1)
+    other = Z @ x[3 * n :]
     return TiltEstimate(
         t0,
         spacing,
-        x.reshape(n, 3),
-        float(np.sqrt(np.mean((h - fit) ** 2))),
-        float(np.sqrt(np.mean(fit**2))),
+        x[: 3 * n].reshape(n, 3),
+        float(x[3 * n]),
+        float(np.sqrt(np.mean((h - other - tilt) ** 2))),
+        float(np.sqrt(np.mean(tilt**2))),
         n_samples,
     )
 
@@ -1349,6 +1366,8 @@ def fit_waypoint_orientations(
         Kept dense indices, increasing, from 0 to K - 1 (:func:`reduce_waypoints`).
     ang_tol : float
         Largest allowed angle (rad) between the MOVL and the profile.
+    iterations : int
+        Linearised least-squares passes (the first is exact for small corrections; the second refines).
 
     Returns
     -------
@@ -1571,30 +1590,103 @@ def _tilt_from_height(
     assocs: Sequence[BeadAssociation],
     paths: Sequence[DensePath],
     proc: Any,
-) -> TiltEstimate | None:
-    """:func:`estimate_tilt_error` on the bead samples of the associations (None without a lever arm)."""
-    idx, hs, js = [], [], []
+    z_basis: Array | None = None,
+) -> list[TiltEstimate | None]:
+    """:func:`estimate_tilt_error` on each bead's samples (None for a bead too short or without a lever arm),
+    refitted with the noise it finds when that is larger than configured; ``z_basis`` (N, Q): the z-error
+    model's terms per sample, fitted as nuisance."""
+    out: list[TiltEstimate | None] = []
     for a in assocs:
+        i = a.sample_index
+        if len(i) < 50 or float(np.median(np.linalg.norm(lever[i], axis=1))) < 0.01:
+            out.append(None)
+            continue
         dp = paths[a.bead].reversed() if a.reversed else paths[a.bead]
         pts, _, nn = dp.at(a.s)
-        i = a.sample_index
-        idx.append(i)
-        hs.append(np.sum((p_work[i] - pts) * nn, axis=1) - proc.demo_standoff)
-        js.append(np.cross(lever[i], nn))
-    i = np.concatenate(idx)
-    if len(i) < 50 or float(np.median(np.linalg.norm(lever[i], axis=1))) < 0.01:
-        return None
-    order = np.argsort(t[i], kind="stable")
-    args = (t[i][order], np.concatenate(hs)[order], np.concatenate(js)[order])
-    est = estimate_tilt_error(
-        *args, spacing=proc.tilt_error_time_scale, prior=proc.tilt_error_prior, noise=proc.demo_height_noise
-    )
-    if est.residual_rms > proc.demo_height_noise:
-        # the height moves more than configured: weigh the data by what is seen, so the prior holds more
-        est = estimate_tilt_error(
-            *args, spacing=proc.tilt_error_time_scale, prior=proc.tilt_error_prior, noise=est.residual_rms
+        args = (t[i], np.sum((p_work[i] - pts) * nn, axis=1) - proc.demo_standoff, np.cross(lever[i], nn))
+        kw = {
+            "spacing": proc.tilt_error_time_scale,
+            "prior": proc.tilt_error_prior,
+            "nuisance": None if z_basis is None else z_basis[i],
+        }
+        est = estimate_tilt_error(*args, noise=proc.demo_height_noise, **kw)
+        if est.residual_rms > proc.demo_height_noise:
+            # the height moves more than configured: weigh the data by what is seen, so the prior holds more
+            est = estimate_tilt_error(*args, noise=est.residual_rms, **kw)
+        out.append(est)
+    return out
+
+
+def _remove_tilt_error(
+    t: Array,
+    p_work: Array,
+    R_work: Array,
+    sensor_work: Array,
+    assocs: list[BeadAssociation],
+    paths: Sequence[DensePath],
+    proc: Any,
+    notes: list[str],
+    z_basis: Array | None = None,
+) -> tuple[Array, Array, list[BeadAssociation]]:
+    """Estimate the tilt error per bead (:func:`estimate_tilt_error`), correct the beads where it explains more
+    of the tip's height than remains, and associate those beads again. Returns (tip positions, orientations,
+    associations) and appends what was done to ``notes``; unchanged when nothing is applied or when a bead
+    would be lost."""
+    lever = p_work - sensor_work
+    ests = _tilt_from_height(t, p_work, lever, assocs, paths, proc, z_basis)
+    use = []
+    for a, est in zip(assocs, ests, strict=True):
+        if est is None:
+            continue
+        if est.explained_rms > est.residual_rms:
+            use.append((a, est))
+        else:
+            notes.append(
+                f"bead {a.bead}: tracker tilt error not removed: the tip's height over the glass varies by "
+                f"{est.residual_rms * 1e3:.2f} mm RMS beyond the {est.explained_rms * 1e3:.2f} mm a tilt error "
+                f"would explain (the worker's own height changes dominate)"
+            )
+    if not use:
+        return p_work, R_work, assocs
+    # each bead and a second either side; a sample between two beads takes the nearer bead's estimate
+    lo = np.array([a.t_start - 1.0 for a, _ in use])
+    hi = np.array([a.t_end + 1.0 for a, _ in use])
+    inside = (t[:, None] >= lo) & (t[:, None] <= hi)
+    w = np.flatnonzero(inside.any(axis=1))
+    gap = np.maximum(lo[None] - t[w, None], t[w, None] - hi[None])
+    which = np.argmin(gap, axis=1)
+    e = np.zeros((len(w), 3))
+    for k, (_, est) in enumerate(use):
+        m = which == k
+        e[m] = est.at(t[w][m])
+    # correct only the component each sample sees (about r x n): the rest is the prior's guess
+    _, nn = _nearest_normals(paths, p_work[w])
+    u = np.cross(lever[w], nn)
+    u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+    e = np.sum(e * u, axis=1, keepdims=True) * u
+    fix = Rotation.from_rotvec(-e)
+    p_new, R_new = p_work.copy(), R_work.copy()
+    R_new[w] = fix.as_matrix() @ R_work[w]
+    p_new[w] = sensor_work[w] + fix.apply(lever[w])
+    again = {
+        a.bead: dataclasses.replace(a, sample_index=w[a.sample_index])
+        for a in associate(t[w], p_new[w], paths, min_speed=proc.min_bead_speed)
+    }
+    if any(a.bead not in again for a, _ in use):
+        notes.append("tracker tilt error not removed: a bead was no longer found after the correction")
+        return p_work, R_work, assocs
+    fixed = {a.bead for a, _ in use}
+    out = [again[a.bead] if a.bead in fixed else a for a in assocs]
+    for a, est in use:
+        on = np.searchsorted(w, again[a.bead].sample_index)
+        ed = np.degrees(np.linalg.norm(e[on], axis=1))
+        notes.append(
+            f"bead {a.bead}: tracker tilt error estimated from the tip's height over the glass and removed: "
+            f"{np.sqrt(np.mean(ed**2)):.2f} deg RMS (max {ed.max():.2f}); it explains "
+            f"{est.explained_rms * 1e3:.2f} mm RMS of the height, {est.residual_rms * 1e3:.2f} mm remain"
+            + (f" (constant offset {est.offset * 1e3:+.1f} mm)" if abs(est.offset) > 5e-4 else "")
         )
-    return est
+    return p_new, R_new, sorted(out, key=lambda a: a.t_start)
 
 
 def _nearest_normals(paths: Sequence[DensePath], p_work: Array) -> tuple[Array, Array]:
@@ -1686,45 +1778,13 @@ def transfer_skill(
     assocs = associate(t, p_work, paths, min_speed=proc.min_bead_speed)
     if not assocs:
         raise ValidationError("no bead was demonstrated: the gun never moved along a bead path")
-    tilt = None
     if proc.estimate_tilt_error:
-        sensor_work = reg.tip_in_work(p_sensor, p_sensor)
-        lever = p_work - sensor_work
-        tilt = _tilt_from_height(t, p_work, lever, assocs, paths, proc)
-        if tilt is not None and tilt.explained_rms > tilt.residual_rms:
-            # only the beads (and a second either side) are corrected and associated again: the rest of a long
-            # recording (approach, waiting) is not used
-            w = np.flatnonzero(
-                (t >= min(a.t_start for a in assocs) - 1.0) & (t <= max(a.t_end for a in assocs) + 1.0)
-            )
-            # correct only the component each sample sees (about r x n): the rest is the prior's guess
-            _, nn = _nearest_normals(paths, p_work[w])
-            u = np.cross(lever[w], nn)
-            u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
-            e = np.sum(tilt.at(t[w]) * u, axis=1, keepdims=True) * u
-            fix = Rotation.from_rotvec(-e)
-            R_work, p_work = R_work.copy(), p_work.copy()
-            R_work[w] = fix.as_matrix() @ R_work[w]
-            p_work[w] = sensor_work[w] + fix.apply(lever[w])
-            assocs = [
-                dataclasses.replace(a, sample_index=w[a.sample_index])
-                for a in associate(t[w], p_work[w], paths, min_speed=proc.min_bead_speed)
-            ]
-            if not assocs:
-                raise ValidationError("no bead was demonstrated: the gun never moved along a bead path")
-            on = np.searchsorted(w, np.concatenate([a.sample_index for a in assocs]))
-            ed = np.degrees(np.linalg.norm(e[on], axis=1))
-            notes.append(
-                f"tracker tilt error estimated from the tip's height over the glass and removed: "
-                f"{np.sqrt(np.mean(ed**2)):.2f} deg RMS (max {ed.max():.2f}); it explains "
-                f"{tilt.explained_rms * 1e3:.2f} mm RMS of the height, {tilt.residual_rms * 1e3:.2f} mm remain"
-            )
-        elif tilt is not None:
-            notes.append(
-                f"tracker tilt error not removed: the tip's height over the glass varies by "
-                f"{tilt.residual_rms * 1e3:.2f} mm RMS beyond the {tilt.explained_rms * 1e3:.2f} mm a tilt error "
-                f"would explain (the worker's own height changes dominate)"
-            )
+        # the z-error model's own terms are fitted with the tilt: its misfit is not the tracker's tilt
+        d = np.minimum(np.linalg.norm(p_sensor, axis=1), reg.z_bias_saturation)
+        z_basis = np.stack([d**k for k, _ in reg.z_bias], axis=1) if reg.z_bias else None
+        p_work, R_work, assocs = _remove_tilt_error(
+            t, p_work, R_work, reg.tip_in_work(p_sensor, p_sensor), assocs, paths, proc, notes, z_basis
+        )
 
     poses, speeds, kinds, beads_idx, s_list, ang_list, free_list = [], [], [], [], [], [], []
     events: list[GunEvent] = []
@@ -1802,16 +1862,14 @@ def transfer_skill(
         base = sum(len(x) for x in speeds) + 1  # +1: the approach waypoint
         # segment speeds: time-preserving constant speed over each kept segment
         seg_v = [_segment_speed(P, v, int(i), int(j)) for i, j in itertools.pairwise(keep)]
-        # approach: back along the tool axis (tool z points into the glass)
-        T_app = T_dense[keep[0]].copy()
-        T_app[:3, 3] -= proc.approach_height * T_app[:3, 2]
-        T_ret = T_dense[keep[-1]].copy()
-        T_ret[:3, 3] -= proc.approach_height * T_ret[:3, 2]
-        wp_T = np.concatenate([T_app[None], T_dense[keep], T_ret[None]])
+        T_bead = T_dense[keep].copy()
         if proc.fit_waypoint_orientations:
-            R_fit = fit_waypoint_orientations(P, R, keep, lim.path_angle_tol * 0.9)
-            wp_T[1:-1, :3, :3] = R_fit
-            wp_T[0, :3, :3], wp_T[-1, :3, :3] = R_fit[0], R_fit[-1]
+            T_bead[:, :3, :3] = fit_waypoint_orientations(P, R, keep, lim.path_angle_tol * 0.9)
+        # approach and retract: back along the first and last waypoints' tool axis (tool z into the glass)
+        T_app, T_ret = T_bead[0].copy(), T_bead[-1].copy()
+        T_app[:3, 3] -= proc.approach_height * T_app[:3, 2]
+        T_ret[:3, 3] -= proc.approach_height * T_ret[:3, 2]
+        wp_T = np.concatenate([T_app[None], T_bead, T_ret[None]])
         wp_v = np.concatenate([[proc.approach_speed], [proc.approach_speed], seg_v, [proc.approach_speed]])
         wp_kind = [KIND_APPROACH] + [KIND_BEAD] * len(keep) + [KIND_RETRACT]
         wp_s = np.concatenate([[np.nan], grid[keep], [np.nan]])

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hp6glue import plan
+from hp6glue import plan, skill
 from hp6glue.capture import simulate as sim
 from hp6glue.cell import load_cell
 
@@ -107,3 +107,27 @@ def test_tilt_error_estimate_helps_a_steady_hand_and_stands_down_for_an_unsteady
     )
     tp, _, _ = C.run_case(shaky, cell, robot, beads)
     assert any("tilt error not removed" in n for n in tp.notes), tp.notes
+
+
+def test_tilt_error_estimate_is_not_fooled_by_a_wrong_standoff_with_a_calibrated_source():
+    """With the source pose from a calibration, the z model cannot absorb a stand-off configured 3 mm off what
+    the worker held; the estimate fits the z model's own terms (and an offset) beside the tilt, so it still
+    lowers the error instead of reading the misfit as tilt (as it did without them: seed 2 axis 0.76 -> 0.89)."""
+    import dataclasses
+
+    cell = load_cell()
+    robot = plan.robot_for_cell(cell)
+    beads = C.example_beads()
+    for seed in (0, 2):
+        rec = C.random_case(seed)
+        cal = C.Calib(rec.T_marker_tip, T_work_source=np.linalg.inv(rec.T_source_work))
+        f = {}
+        for on in (False, True):
+            proc = dataclasses.replace(cell.process, estimate_tilt_error=on, demo_standoff=0.003)
+            c = dataclasses.replace(cell, process=proc)
+            tp = skill.transfer_skill(C.demo_of(rec), beads, c, calibration=cal)
+            prog = plan.plan_program(tp, c, robot=robot, check_collisions=False)
+            f[on] = plan.score_fidelity(
+                prog, *C.truth_arrays(rec), robot=robot, true_path_work=sim.bead_line(rec)
+            )
+        assert f[True].axis_rms_deg < f[False].axis_rms_deg - 0.02, (seed, f)

@@ -272,8 +272,10 @@ def test_tilt_error_is_recovered_where_the_height_sees_it():
     assert np.sqrt(np.mean((seen_est - seen_true) ** 2)) < 0.2 * np.sqrt(np.mean(seen_true**2))
     # and the model explains the height the error makes
     assert est.explained_rms > 2 * est.residual_rms
-    # the normal component is never seen: the prior keeps it at zero
-    assert np.abs(est.at(t)[:, 2]).max() < 1e-9
+    # a constant height (a stand-off not as configured) is the offset's, not the tracker's
+    est2 = skill.estimate_tilt_error(t, h + 0.003, J, spacing=2.0, prior=math.radians(1.0), noise=0.001)
+    np.testing.assert_allclose(est2.offset, est.offset + 0.003, atol=1e-6)
+    np.testing.assert_allclose(est2.at(t), est.at(t), atol=1e-7)
     # on a path that never turns, one in-plane component is never seen either
     t, h, J, e = _tilt_case(noise=0.0005, turning=False)
     est = skill.estimate_tilt_error(t, h, J, spacing=2.0, prior=math.radians(1.0), noise=0.001)
