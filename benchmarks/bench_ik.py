@@ -133,17 +133,45 @@ def main() -> None:
             )
             if cf_us is None:
                 cf_us = us
-    # One call on all poses (K = 8): the per-pose cost must not depend on the batch size.
+
+    # One call on all poses (K = 8): the per-pose cost must not depend on the batch size. CPU time split
+    # into user (the solve) and system (the kernel mapping and zeroing the fresh pages of the ~665 MB of
+    # results: the chunked calls above recycle 1.3 MB of warm buffers instead), and against chunked calls
+    # that keep every result, as a caller who needs all 1M answers must.
+    def cpu_split() -> tuple[float, float]:
+        t = os.times()
+        return t.user, t.system
+
     whole = []
     for _ in range(args.repeat):
-        t0 = time.process_time()
+        u0, s0 = cpu_split()
         d = _core.kin_ik_closed_form(robot._model, T, None, False)
-        whole.append(time.process_time() - t0)
+        u1, s1 = cpu_split()
+        whole.append((u1 - u0 + s1 - s0, u1 - u0, s1 - s0))
         del d
-    us1 = min(whole) / n * 1e6
+    best = min(whole)
+    us1 = best[0] / n * 1e6
     label = f"same, one call on all {n} poses"
     print(
-        f"  {label:50s} {min(whole):7.3f} s  {us1:6.3f} us/pose  ({us1 / cf_us:.3f} x the {args.chunk}-pose calls)"
+        f"  {label:50s} {best[0]:7.3f} s  {us1:6.3f} us/pose  ({us1 / cf_us:.3f} x the {args.chunk}-pose calls; "
+        f"user {best[1]:.3f} s = {best[1] / n * 1e6 / cf_us:.3f} x, system {best[2]:.3f} s; "
+        f"user/system of every pass: {', '.join(f'{w[1]:.2f}/{w[2]:.2f}' for w in whole)})"
+    )
+    kept = []
+    for _ in range(args.repeat):
+        u0, s0 = cpu_split()
+        parts = [
+            _core.kin_ik_closed_form(robot._model, T[s : s + args.chunk], None, False)
+            for s in range(0, n, args.chunk)
+        ]
+        u1, s1 = cpu_split()
+        kept.append((u1 - u0 + s1 - s0, u1 - u0, s1 - s0))
+        del parts
+    best_k = min(kept)
+    label = f"same, {args.chunk}-pose calls keeping every result"
+    print(
+        f"  {label:50s} {best_k[0]:7.3f} s  {best_k[0] / n * 1e6:6.3f} us/pose  (one call = {best[0] / best_k[0]:.3f} x "
+        f"these; user {best_k[1]:.3f} s, system {best_k[2]:.3f} s)"
     )
     if args.opw:
         o = opw_peer(Path(args.opw), T, q, args.repeat, robot)

@@ -1,10 +1,15 @@
-"""The long fuzz campaign: N deterministic mutations per reader (default 10,000), each in a forked child
-process with a 2 GB address-space cap and a 5 s watchdog; every failing input is kept under
-tests/fuzz/regressions/ (the test suite replays them).
+"""The long fuzz campaign: N deterministic mutations per reader (default 10,000) and per CLI command (default
+1,000), read one after another by a forked worker process with a 2 GB address-space cap and a 5 s CPU-time
+alarm per input (tests/fuzz/fuzz_isolate.py, Worker); an input that crashes or hangs the worker is counted
+and the worker replaced. Every failing input is kept under tests/fuzz/regressions/ (the test suite replays
+them).
 
-Run: .venv/bin/python benchmarks/fuzz_campaign.py [--inputs N] [--targets a,b] [--start K]
-Prints one row per reader (inputs, ok, InputError, untyped, crashes, hangs, memory, slowest input, peak
-RSS) as a Markdown table for docs/robustness.md; exit 1 when anything failed.
+Run: .venv/bin/python benchmarks/fuzz_campaign.py [--inputs N] [--cli-inputs M] [--targets a,b]
+     [--start K] [--seconds S] [--progress FILE]
+The targets take turns (``--batch`` inputs each), so a run stopped by ``--seconds`` has given every target
+its share. Prints one row per target as a Markdown table for docs/robustness.md (inputs, ok, InputError,
+untyped, crashes, hangs, memory, inputs over 5 s of wall time, slowest wall time, CPU time, peak RSS);
+``--progress`` rewrites a JSON file of the counts after every turn. Exit 1 when anything failed.
 """
 
 from __future__ import annotations
@@ -15,70 +20,126 @@ for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 
 import argparse  # noqa: E402
+import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections import Counter  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "fuzz"))
-from fuzz_isolate import FAILURES, run_isolated, save_regression  # noqa: E402
+from fuzz_isolate import FAILURES, Worker, save_regression  # noqa: E402
 from fuzz_mutate import mutate  # noqa: E402
 from fuzz_targets import ALL_TARGETS as TARGETS  # noqa: E402
-from fuzz_targets import warm_up  # noqa: E402
+from fuzz_targets import CLI_TARGETS, warm_up  # noqa: E402
+
+#: Inputs a worker reads before it is replaced (its heap and caches start afresh).
+RECYCLE = 2000
+
+
+class Tally:
+    """The counts of one target."""
+
+    def __init__(self, name: str, goal: int) -> None:
+        self.name, self.goal = name, goal
+        self.counts: Counter = Counter()
+        self.done = 0
+        self.slowest = self.cpu = self.wall = 0.0
+        self.over_5s_wall = 0
+        self.failures: list[str] = []
+
+    def add(self, kind: str, seconds: float, cpu: float) -> None:
+        self.counts[kind] += 1
+        self.done += 1
+        self.slowest = max(self.slowest, seconds)
+        self.wall += seconds
+        self.cpu += cpu
+        self.over_5s_wall += seconds > 5.0
+
+    def row(self, rss: float) -> str:
+        c = self.counts
+        return (
+            f"| {self.name} | {self.done} | {c['ok']} | {c['input_error']} | {c['untyped']} | {c['crash']} | "
+            f"{c['hang']} | {c['memory']} | {self.over_5s_wall} | {self.slowest:.2f} | {self.cpu:.0f} | {rss:.0f} |"
+        )
+
+
+def run_turn(worker: Worker, tally: Tally, seeds: list[bytes], first: int, count: int) -> int:
+    """``count`` inputs of one target from mutation number ``first``; returns the failures."""
+    bad = 0
+    for i in range(first, first + count):
+        data = mutate(seeds[i % len(seeds)], rng_seed=i)
+        out = worker.run(tally.name, data)
+        tally.add(out.kind, out.seconds, out.cpu)
+        if out.kind in FAILURES:
+            bad += 1
+            path = save_regression(TARGETS[tally.name], data)
+            tally.failures.append(f"{out.kind} {out.detail[:200]} -> {path.name}")
+            print(
+                f"  {tally.name} #{i}: {out.kind} {out.detail[:200]} -> {path}", file=sys.stderr, flush=True
+            )
+            worker.recycle()
+        elif worker.inputs >= RECYCLE:
+            worker.recycle()
+    return bad
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--inputs", type=int, default=10_000, help="mutations per reader (default 10,000)")
-    ap.add_argument("--targets", help="comma-separated readers (default: all)")
+    ap.add_argument("--cli-inputs", type=int, default=1_000, help="mutations per CLI command (default 1,000)")
+    ap.add_argument("--targets", help="comma-separated targets (default: all)")
     ap.add_argument("--start", type=int, default=1_000_000, help="first mutation seed (default 1,000,000)")
-    ap.add_argument("--timeout", type=float, default=5.0)
+    ap.add_argument("--batch", type=int, default=50, help="inputs of one target per turn")
+    ap.add_argument("--seconds", type=float, default=float("inf"), help="stop after this much wall time")
+    ap.add_argument("--cpu-limit", type=float, default=5.0, help="CPU seconds per input (the hang alarm)")
+    ap.add_argument("--wall-limit", type=float, default=60.0, help="wall seconds per input (watchdog)")
     ap.add_argument("--memory-gb", type=float, default=2.0)
+    ap.add_argument("--progress", type=Path, help="JSON file of the counts, rewritten after every turn")
     args = ap.parse_args()
     names = args.targets.split(",") if args.targets else sorted(TARGETS)
     warm_up()
+    worker = Worker(
+        {n: TARGETS[n] for n in names}, memory_limit=int(args.memory_gb * (1 << 30)),
+        cpu_limit=args.cpu_limit, wall_limit=args.wall_limit,
+    )  # fmt: skip
+    tallies = {n: Tally(n, args.cli_inputs if n in CLI_TARGETS else args.inputs) for n in names}
+    seeds = {n: TARGETS[n].seeds() for n in names}
+    t_all, c_all = time.perf_counter(), os.times()
+    bad = 0
+    while time.perf_counter() - t_all < args.seconds:
+        todo = [t for t in tallies.values() if t.done < t.goal]
+        if not todo:
+            break
+        for t in todo:
+            if time.perf_counter() - t_all >= args.seconds:
+                break
+            n = min(args.batch, t.goal - t.done)
+            bad += run_turn(worker, t, seeds[t.name], args.start + t.done, n)
+        if args.progress:
+            state = {
+                t.name: {"inputs": t.done, **t.counts, "over_5s_wall": t.over_5s_wall, "slowest_s": t.slowest,
+                         "failures": t.failures}
+                for t in tallies.values()
+            }  # fmt: skip
+            state["_elapsed_s"] = time.perf_counter() - t_all  # type: ignore[assignment]
+            args.progress.write_text(json.dumps(state, indent=1))
+        print(f"  {time.perf_counter() - t_all:.0f} s: " + ", ".join(f"{t.name} {t.done}" for t in todo),
+              file=sys.stderr, flush=True)  # fmt: skip
+    worker.recycle()
+    c_end = os.times()
+    cpu_all = sum(c_end[:4]) - sum(c_all[:4])
     print(
-        "| reader | inputs | ok | InputError | untyped | crashes | hangs > 5 s | memory | slowest (s) | peak RSS (MB) | > 5 s, finished on retry | wall (s) |"
+        "| target | inputs | ok | InputError | untyped | crashes | hangs (> 5 s CPU) | memory | > 5 s wall | "
+        "slowest wall (s) | CPU (s) | peak RSS (MB) |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    bad = 0
-    t_all = time.perf_counter()
-    for name in names:
-        target = TARGETS[name]
-        seeds = target.seeds()
-        counts: Counter = Counter()
-        slowest = rss = 0.0
-        t_target = time.perf_counter()
-        for i in range(args.inputs):
-            data = mutate(seeds[i % len(seeds)], rng_seed=args.start + i)
-            out = run_isolated(
-                target, data, memory_limit=int(args.memory_gb * (1 << 30)), timeout=args.timeout
-            )
-            if out.kind == "hang":
-                # A loaded machine can stretch a normal read past the watchdog: a hang must hang again
-                # with twelve times the time to count (else it is reported as slow).
-                again = run_isolated(
-                    target, data, memory_limit=int(args.memory_gb * (1 << 30)), timeout=12 * args.timeout
-                )
-                if again.kind != "hang":
-                    counts["slow"] += 1
-                    out = again
-            counts[out.kind] += 1
-            slowest, rss = max(slowest, out.seconds), max(rss, out.max_rss_mb)
-            if (i + 1) % 100 == 0:
-                print(f"  {name}: {i + 1} inputs, {dict(counts)}", file=sys.stderr, flush=True)
-            if out.kind in FAILURES:
-                bad += 1
-                path = save_regression(target, data)
-                print(f"  {name}: {out.kind} {out.detail[:200]} -> {path}", file=sys.stderr)
-        print(
-            f"| {name} | {args.inputs} | {counts['ok']} | {counts['input_error']} | {counts['untyped']} | "
-            f"{counts['crash']} | {counts['hang']} | {counts['memory']} | {slowest:.2f} | {rss:.0f} | {counts['slow']} | "
-            f"{time.perf_counter() - t_target:.0f} |",
-            flush=True,
-        )
+    for t in tallies.values():
+        print(t.row(worker.max_rss_mb))
+    total = sum(t.done for t in tallies.values())
     print(
-        f"\n{len(names)} readers, {time.perf_counter() - t_all:.0f} s, {bad} failing inputs", file=sys.stderr
+        f"\n{len(names)} targets, {total} inputs, {time.perf_counter() - t_all:.0f} s wall, {cpu_all:.0f} s CPU, "
+        f"{bad} failing inputs",
+        flush=True,
     )
     return 1 if bad else 0
 

@@ -7,6 +7,7 @@
 // t3 = psi + alpha_u - gamma and t2' = atan2(A x - B z, B x + A z) with A = |U| + |V| sin(gamma),
 // B = |V| cos(gamma). Orientation: Rx(t4) Ry(t5) Rx(t6) = (Rz(t1) Ry(t2 + t3))^T R_target R_tip(0)^T,
 // an X-Y-X Euler decomposition with two solutions (t4, t5, t6) and (t4 + pi, -t5, t6 + pi).
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -67,12 +68,10 @@ std::vector<IkSlot> ik_slots(const RobotModel& model, bool turns) {
 int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6], bool exists[8], double sing[8][3]) {
   detail::IkLaneConsts k{};
   detail::set_arm_consts(g, k);
-  const Eigen::Matrix3d R06 = T.linear() * g.tip_rot_t;
-  const Eigen::Vector3d c = T.translation() - R06 * g.tip_from_wrist;
-  const double R0[3] = {R06(0, 0), R06(1, 0), R06(2, 0)}, R1[3] = {R06(0, 1), R06(1, 1), R06(2, 1)};
-  const double cv[3] = {c.x(), c.y(), c.z()};
+  double in[9];
+  detail::branch_inputs(g, T, in);
   detail::scalar::IkLaneBranches<ScalarOps> br;
-  detail::scalar::lanes_branches<ScalarOps>(k, R0, R1, cv, br);
+  detail::scalar::lanes_branches<ScalarOps>(k, in, in + 3, in + 6, br);
   int count = 0;
   for (int b = 0; b < 8; ++b) {
     exists[b] = br.exists[b];
@@ -82,6 +81,23 @@ int ik_branches(const ArmGeometry& g, const Eigen::Isometry3d& T, double q[8][6]
   }
   return count;
 }
+
+namespace detail {
+
+void ik_branches_many(const ArmGeometry& g, const Eigen::Isometry3d* T, std::size_t n, IkBranchSet* out) {
+  IkLaneConsts k{};
+  set_arm_consts(g, k);
+  constexpr std::size_t kGroup = 16;  // poses per SIMD call (whole AVX-512 and AVX2 registers)
+  double in[9 * kGroup];
+  for (std::size_t i = 0; i < n; i += kGroup) {
+    const std::size_t m = std::min(kGroup, n - i);
+    for (std::size_t p = 0; p < m; ++p) branch_inputs(g, T[i + p], in + 9 * p);
+    if (ik_branches_simd(k, in, m, out + i)) continue;
+    for (std::size_t p = 0; p < m; ++p) ik_branches(g, T[i + p], out[i + p].q, out[i + p].exists, out[i + p].sing);
+  }
+}
+
+}  // namespace detail
 
 void ik_closed_form(const RobotModel& model, const ArmGeometry& g, const double* T, std::size_t n,
                     const double* T_tip_tool, bool turns, const IkOutput& out, IkSimd simd) {

@@ -78,6 +78,43 @@ void IkRange(const IkLaneConsts& k, const double* T, std::size_t n, const IkOutp
   for (std::size_t i = 0; i < n; i += Ln) lanes_ik<HwyOps>(k, T, i, std::min(Ln, n - i), out, scratch);
 }
 
+void BranchesRange(const IkLaneConsts& k, const double* in, std::size_t n, IkBranchSet* out) {
+  using V = HwyOps::V;
+  constexpr std::size_t Ln = HwyOps::kLanes;
+  alignas(64) double lanes[9][Ln], tmp[Ln];
+  for (std::size_t i = 0; i < n; i += Ln) {
+    const std::size_t count = std::min(Ln, n - i);
+    for (std::size_t l = 0; l < Ln; ++l)
+      for (int e = 0; e < 9; ++e) lanes[e][l] = in[9 * (i + (l < count ? l : count - 1)) + e];
+    V R0[3], R1[3], c[3];
+    for (int r = 0; r < 3; ++r) {
+      R0[r] = HwyOps::load(lanes[r]);
+      R1[r] = HwyOps::load(lanes[3 + r]);
+      c[r] = HwyOps::load(lanes[6 + r]);
+    }
+    IkLaneBranches<HwyOps> br;
+    lanes_branches<HwyOps>(k, R0, R1, c, br);
+    for (int b = 0; b < 8; ++b) {
+      HwyOps::store(HwyOps::sel(br.exists[b], HwyOps::set(1.0), HwyOps::set(0.0)), tmp);
+      for (std::size_t l = 0; l < count; ++l) out[i + l].exists[b] = tmp[l] != 0;
+      for (int j = 0; j < 6; ++j) {
+        HwyOps::store(br.q[b][j], tmp);
+        for (std::size_t l = 0; l < count; ++l) out[i + l].q[b][j] = tmp[l];
+      }
+      for (int j = 0; j < 3; ++j) {
+        HwyOps::store(br.sing[b][j], tmp);
+        for (std::size_t l = 0; l < count; ++l) out[i + l].sing[b][j] = tmp[l];
+      }
+    }
+  }
+}
+
+/// This instruction set's entry points, for the dispatch below.
+struct Target {
+  static constexpr auto ik = &IkRange;
+  static constexpr auto branches = &BranchesRange;
+};
+
 }  // namespace hp6glue::detail::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -107,7 +144,12 @@ std::vector<IkSimd> ik_simd_targets() {
   return out;
 }
 
-bool ik_range_simd(IkSimd simd, const IkLaneConsts& k, const double* T, std::size_t n, const IkOutput& out) {
+namespace {
+
+/// Calls f(N_<set>::Target{}) for the instruction set `simd` (Best: the widest available); false if this
+/// build or CPU does not have it.
+template <class F>
+bool dispatch(IkSimd simd, F&& f) {
   static const std::vector<IkSimd> available = ik_simd_targets();
   if (simd == IkSimd::Best) {
     if (available.empty()) return false;
@@ -117,17 +159,27 @@ bool ik_range_simd(IkSimd simd, const IkLaneConsts& k, const double* T, std::siz
   switch (simd) {
 #if HWY_TARGETS & HWY_AVX3
     case IkSimd::Avx512:
-      N_AVX3::IkRange(k, T, n, out);
+      f(N_AVX3::Target{});
       return true;
 #endif
 #if HWY_TARGETS & HWY_AVX2
     case IkSimd::Avx2:
-      N_AVX2::IkRange(k, T, n, out);
+      f(N_AVX2::Target{});
       return true;
 #endif
     default:
       return false;
   }
+}
+
+}  // namespace
+
+bool ik_range_simd(IkSimd simd, const IkLaneConsts& k, const double* T, std::size_t n, const IkOutput& out) {
+  return dispatch(simd, [&](auto target) { decltype(target)::ik(k, T, n, out); });
+}
+
+bool ik_branches_simd(const IkLaneConsts& k, const double* in, std::size_t n, IkBranchSet* out) {
+  return dispatch(IkSimd::Best, [&](auto target) { decltype(target)::branches(k, in, n, out); });
 }
 
 }  // namespace hp6glue::detail

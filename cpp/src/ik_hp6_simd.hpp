@@ -17,4 +17,8 @@ std::vector<IkSimd> ik_simd_targets();
 /// (or Scalar), and nothing was written.
 bool ik_range_simd(IkSimd simd, const IkLaneConsts& k, const double* T, std::size_t n, const IkOutput& out);
 
+/// The 8 principal branches of n poses given as branch_inputs (9 doubles each) on the widest available
+/// set; false if there is none (and nothing was written).
+bool ik_branches_simd(const IkLaneConsts& k, const double* in, std::size_t n, IkBranchSet* out);
+
 }  // namespace hp6glue::detail

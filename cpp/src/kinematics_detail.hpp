@@ -54,6 +54,28 @@ namespace scalar {
 #include "ik_hp6_lanes-inl.h"
 }  // namespace scalar
 
+/// The 8 principal branch solutions of one pose, as ik_branches gives them.
+struct IkBranchSet {
+  bool exists[8];
+  double q[8][6];
+  double sing[8][3];  ///< (wrist rad, shoulder m, elbow rad)
+};
+
+/// Lane inputs of one tip pose: columns 0 and 1 of R06 (in[0..2], in[3..5]) and the wrist centre (in[6..8]).
+inline void branch_inputs(const ArmGeometry& g, const Eigen::Isometry3d& T, double in[9]) {
+  const Eigen::Matrix3d R06 = T.linear() * g.tip_rot_t;
+  const Eigen::Vector3d c = T.translation() - R06 * g.tip_from_wrist;
+  for (int r = 0; r < 3; ++r) {
+    in[r] = R06(r, 0);
+    in[3 + r] = R06(r, 1);
+    in[6 + r] = c(r);
+  }
+}
+
+/// ik_branches of n poses at once: SIMD lanes where the CPU has them (the same results bit for bit),
+/// else the scalar lanes. Used by the path IK, which solves neighbouring poses together.
+void ik_branches_many(const ArmGeometry& g, const Eigen::Isometry3d* T, std::size_t n, IkBranchSet* out);
+
 /// Angle wrapped to (-pi, pi] (IK angles are atan2 results plus at most one half turn: fast paths, then
 /// std::remainder, which costs ~14 ns).
 inline double wrap_pi(double a) { return scalar::lanes_wrap_pi<ScalarOps>(a); }

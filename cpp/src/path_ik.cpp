@@ -19,12 +19,13 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-struct Entry {
+struct Entry : detail::IkBranchSet {
   bool computed = false;
-  bool exists[8];
-  double q[8][6];
-  double sing[8][3];
 };
+
+/// Poses solved together when one is first needed (neighbours at the same spin are usually needed next):
+/// SIMD lanes solve them for about the cost of one or two alone.
+constexpr std::size_t kPoseBlock = 8;
 
 const char* branch_name(int b) {
   static const char* names[8] = {"front/upper/wrist+", "front/upper/wrist-", "front/lower/wrist+", "front/lower/wrist-",
@@ -150,7 +151,7 @@ class PathSolver {
     }
   }
 
-  const Entry& entry(std::size_t i, std::size_t j) {
+  Entry& slot(std::size_t i, std::size_t j) {
     auto& v = cache_[i];
     if (v.empty()) v.resize(spins_.size());  // pointers only: entries are made on first use
     if (!v[j]) {
@@ -160,13 +161,30 @@ class PathSolver {
                               std::to_string(kPathIkMemoryBudget >> 20) + " MB; use a coarser spin_step");
       v[j] = std::make_unique<Entry>();
     }
-    Entry& e = *v[j];
-    if (!e.computed) {
-      Eigen::Isometry3d T = detail::load_pose(T_ + 16 * i);
-      if (spins_[j] != 0) T = T * Eigen::Isometry3d(Eigen::AngleAxisd(spins_[j], Eigen::Vector3d::UnitZ()));
-      if (has_tool_) T = T * Ti_;
-      ik_branches(g_, T, e.q, e.exists, e.sing);
-      e.computed = true;
+    return *v[j];
+  }
+
+  // The solutions of pose i at spin j, solved with the other poses of its block at that spin.
+  const Entry& entry(std::size_t i, std::size_t j) {
+    Entry& e = slot(i, j);
+    if (e.computed) return e;
+    const std::size_t i0 = i / kPoseBlock * kPoseBlock, i1 = std::min(n_, i0 + kPoseBlock);
+    Eigen::Isometry3d T[kPoseBlock];
+    Entry* todo[kPoseBlock];
+    std::size_t m = 0;
+    for (std::size_t k = i0; k < i1; ++k) {
+      Entry& ek = slot(k, j);
+      if (ek.computed) continue;
+      T[m] = detail::load_pose(T_ + 16 * k);
+      if (spins_[j] != 0) T[m] = T[m] * Eigen::Isometry3d(Eigen::AngleAxisd(spins_[j], Eigen::Vector3d::UnitZ()));
+      if (has_tool_) T[m] = T[m] * Ti_;
+      todo[m++] = &ek;
+    }
+    detail::IkBranchSet solved[kPoseBlock];
+    detail::ik_branches_many(g_, T, m, solved);
+    for (std::size_t k = 0; k < m; ++k) {
+      static_cast<detail::IkBranchSet&>(*todo[k]) = solved[k];
+      todo[k]->computed = true;
     }
     return e;
   }

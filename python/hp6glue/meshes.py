@@ -23,6 +23,7 @@ import contextlib
 import io
 import json
 import logging
+import math
 import os
 import signal
 import struct
@@ -59,9 +60,12 @@ MAX_TRIANGLES = 2_000_000
 #: Largest coordinate magnitude (m, after scale) of a mesh for the collision scene: a robot cell is tens
 #: of metres; beyond this FCL's bounding volumes lose the precision a millimetre clearance needs.
 MAX_COORDINATE = 1000.0
-#: Address-space limit (bytes) and wall-clock limit (s) of the child process that runs assimp.
+#: Address-space limit (bytes) and wall-clock limit (s) of the child process that runs assimp ([U] defaults).
+#: The time limit includes the child's start (~0.3 s) and keeps a file that makes assimp spin within 5 s
+#: of the call; a real COLLADA/3DS/FBX cell object loads in well under a second (a larger one: convert it
+#: to STL or glTF, which trimesh reads in-process with no such limit).
 ASSIMP_MEMORY_LIMIT = 2 << 30
-ASSIMP_TIME_LIMIT = 10.0
+ASSIMP_TIME_LIMIT = 4.0
 
 #: File suffix -> trimesh file type.
 TRIMESH_FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off", ".gltf": "gltf", ".glb": "glb"}
@@ -338,10 +342,14 @@ def _assimp_isolated(path: str | os.PathLike[str], suffix: str, max_triangles: i
                 preexec_fn=_limit_child,
                 check=False,
             )
-        except subprocess.TimeoutExpired:
+        except subprocess.TimeoutExpired:  # run() has killed the child
             raise InputError(
-                f"assimp took more than {ASSIMP_TIME_LIMIT:g} s reading the file", path=name
+                f"assimp took more than the {ASSIMP_TIME_LIMIT:g} s limit reading the file", path=name
             ) from None
+        if proc.returncode == -signal.SIGXCPU:  # RLIMIT_CPU: the same limit in CPU time
+            raise InputError(
+                f"assimp took more than the {ASSIMP_TIME_LIMIT:g} s limit reading the file", path=name
+            )
         if proc.returncode < 0:
             sig = signal.Signals(-proc.returncode).name
             raise InputError(f"assimp crashed reading the file ({sig})", path=name)
@@ -360,8 +368,8 @@ def _limit_child() -> None:
     import resource
 
     resource.setrlimit(resource.RLIMIT_AS, (ASSIMP_MEMORY_LIMIT, ASSIMP_MEMORY_LIMIT))
-    cpu = int(ASSIMP_TIME_LIMIT) + 1
-    resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu))
+    cpu = max(1, math.ceil(ASSIMP_TIME_LIMIT))  # whole seconds; the wall-clock limit is the finer one
+    resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
 
 

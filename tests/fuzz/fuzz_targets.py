@@ -256,9 +256,15 @@ def _cli(argv: Callable[[Path], list[str]]) -> Callable[[Path], object]:
 
     def read(path: Path) -> object:
         import contextlib
+        import logging
 
         from hp6glue.cli import main
 
+        # a worker runs many commands: the CLI's logging.basicConfig must bind a handler to this call's
+        # stderr, not to an earlier call's
+        root = logging.getLogger()
+        for handler in root.handlers[:]:
+            root.removeHandler(handler)
         err = io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             code = main(argv(path))
