@@ -214,9 +214,12 @@ def main() -> None:
     tool = np.eye(4)
     tool[2, 3] = 0.25
     for spin in ((0.0, 0.0), (-np.pi / 2, np.pi / 2)):
-        t0 = time.process_time()
-        res = robot.path_ik(Tp, tool=tool, max_step=0.05, spin_range=spin)
-        dt = time.process_time() - t0
+        times = []
+        for _ in range(args.repeat):
+            t0 = time.process_time()
+            res = robot.path_ik(Tp, tool=tool, max_step=0.05, spin_range=spin)
+            times.append(time.process_time() - t0)
+        dt = min(times)
         label = f"path IK, {m_path} tool poses, spin {np.rad2deg(spin[1]):.0f} deg"
         print(f"  {label:50s} {dt:7.3f} s  {dt / m_path * 1e6:8.1f} us/pose  {res.message}")
 

@@ -15,6 +15,7 @@
 namespace py = pybind11;
 using hp6glue::py_util::batch_size;
 using hp6glue::py_util::CArray;
+using hp6glue::py_util::dict_of;
 using hp6glue::py_util::empty;
 
 namespace {
@@ -89,12 +90,8 @@ py::dict check_dict(const std::vector<CheckResult>& r) {
     pair.mutable_data()[2 * i + 1] = r[i].body_b;
     distance.mutable_data()[i] = r[i].distance;
   }
-  py::dict d;
-  d["collision"] = collision;
-  d["clearance_violation"] = clearance;
-  d["pair"] = pair;
-  d["distance"] = distance;
-  return d;
+  return dict_of(
+      {{"collision", collision}, {"clearance_violation", clearance}, {"pair", pair}, {"distance", distance}});
 }
 
 py::dict distance_dict(const std::vector<DistanceResult>& r) {
@@ -108,12 +105,7 @@ py::dict distance_dict(const std::vector<DistanceResult>& r) {
     Eigen::Map<Eigen::Vector3d>(pa.mutable_data() + 3 * i) = r[i].point_a;
     Eigen::Map<Eigen::Vector3d>(pb.mutable_data() + 3 * i) = r[i].point_b;
   }
-  py::dict d;
-  d["distance"] = distance;
-  d["pair"] = pair;
-  d["point_a"] = pa;
-  d["point_b"] = pb;
-  return d;
+  return dict_of({{"distance", distance}, {"pair", pair}, {"point_a", pa}, {"point_b", pb}});
 }
 
 py::dict motion_dict(const MotionResult& m, const std::vector<MotionResult>& per) {

@@ -23,6 +23,7 @@
 namespace py = pybind11;
 using hp6glue::py_util::batch_size;
 using hp6glue::py_util::CArray;
+using hp6glue::py_util::dict_of;
 using hp6glue::py_util::empty;
 
 namespace {
@@ -347,17 +348,15 @@ void bind_kinematics(py::module_& m) {
           check_transforms(pT, n, "T");
           ik_closed_form(r, g, pT, n, pt, turns, out, which);
         }
-        py::dict d;
-        d["q"] = q;
-        d["exists"] = exists;
-        d["valid"] = valid;
-        d["limit_margin"] = margin;
-        d["wrist_singularity"] = ws;
-        d["shoulder_singularity"] = ss;
-        d["elbow_singularity"] = es;
-        d["solver"] = solver;
-        d["status"] = status;
-        return d;
+        return dict_of({{"q", q},
+                        {"exists", exists},
+                        {"valid", valid},
+                        {"limit_margin", margin},
+                        {"wrist_singularity", ws},
+                        {"shoulder_singularity", ss},
+                        {"elbow_singularity", es},
+                        {"solver", solver},
+                        {"status", status}});
       },
       py::arg("model"), py::arg("T"), py::arg("tool") = py::none(), py::arg("turns") = true,
       py::arg("allow_approximate") = false, py::arg("simd") = "best",
@@ -474,16 +473,14 @@ void bind_kinematics(py::module_& m) {
         std::copy(res.step.begin(), res.step.end(), step.mutable_data());
         std::copy(res.status.begin(), res.status.end(), status.mutable_data());
         std::copy(res.branch.begin(), res.branch.end(), branch.mutable_data());
-        py::dict d;
-        d["q"] = q;
-        d["spin"] = spin;
-        d["step"] = step;
-        d["status"] = status;
-        d["branch"] = branch;
-        d["first_failure"] = res.first_failure;
-        d["reason"] = static_cast<int>(res.reason);
-        d["message"] = res.message;
-        return d;
+        return dict_of({{"q", q},
+                        {"spin", spin},
+                        {"step", step},
+                        {"status", status},
+                        {"branch", branch},
+                        {"first_failure", py::int_(res.first_failure)},
+                        {"reason", py::int_(static_cast<int>(res.reason))},
+                        {"message", py::str(res.message)}});
       },
       py::arg("model"), py::arg("T"), py::arg("tool") = py::none(), py::arg("max_step") = std::vector<double>{},
       py::arg("spin_min") = 0.0, py::arg("spin_max") = 0.0, py::arg("spin_step") = 0.0872664625997165,

@@ -20,7 +20,7 @@ void check_angles(const double* a, std::size_t n, const char* what) { hp6glue::c
 
 // One converter from (N, in...) to (N, out...), validating the input first; both run without the GIL.
 template <BatchFn fn, CheckFn check>
-CArray convert(const CArray& in, std::initializer_list<py::ssize_t> in_tail, std::vector<py::ssize_t> out_shape,
+CArray convert(const CArray& in, const std::vector<py::ssize_t>& in_tail, std::vector<py::ssize_t> out_shape,
                const char* name) {
   const std::size_t n = batch_size(in, in_tail, name);
   out_shape.insert(out_shape.begin(), static_cast<py::ssize_t>(n));
@@ -35,103 +35,63 @@ CArray convert(const CArray& in, std::initializer_list<py::ssize_t> in_tail, std
   return out;
 }
 
+// m.def of one converter: fname(arg, name=arg) -> (N, out...), named `name` in its errors.
+template <BatchFn fn, CheckFn check>
+void def_convert(py::module_& m, const char* fname, const char* arg, std::vector<py::ssize_t> in_tail,
+                 std::vector<py::ssize_t> out_tail, const char* doc) {
+  m.def(
+      fname,
+      [in_tail, out_tail](const CArray& a, const std::string& name) {
+        return convert<fn, check>(a, in_tail, out_tail, name.c_str());
+      },
+      py::arg(arg), py::arg("name") = arg, doc);
+}
+
+// A quaternion sequence copied, checked and changed in place by fn, without the GIL.
+template <void (*fn)(double*, std::size_t)>
+CArray quat_in_place(const CArray& q) {
+  const std::size_t n = batch_size(q, {4}, "q");
+  CArray out = empty({static_cast<py::ssize_t>(n), 4});
+  const double* src = q.data();
+  double* dst = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    hp6glue::check_quaternions(src, n, "q");
+    std::copy(src, src + 4 * n, dst);
+    fn(dst, n);
+  }
+  return out;
+}
+
 }  // namespace
 
 void bind_rotation(py::module_& m) {
   using namespace hp6glue;
-  m.def(
-      "zyx_to_matrix",
-      [](const CArray& a, const std::string& name) {
-        return convert<zyx_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str());
-      },
-      py::arg("zyx"), py::arg("name") = "zyx", "(N,3) radians (z, y, x), R = Rz Ry Rx -> (N,3,3)");
-  m.def(
-      "matrix_to_zyx",
-      [](const CArray& a, const std::string& name) {
-        return convert<matrix_to_zyx_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str());
-      },
-      py::arg("R"), py::arg("name") = "R", "(N,3,3) -> (N,3) radians (z, y, x)");
-  m.def(
-      "xyz_fixed_to_matrix",
-      [](const CArray& a, const std::string& name) {
-        return convert<xyz_fixed_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str());
-      },
-      py::arg("xyz"), py::arg("name") = "xyz", "(N,3) radians (rx, ry, rz), R = Rz Ry Rx -> (N,3,3)");
-  m.def(
-      "matrix_to_xyz_fixed",
-      [](const CArray& a, const std::string& name) {
-        return convert<matrix_to_xyz_fixed_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str());
-      },
-      py::arg("R"), py::arg("name") = "R", "(N,3,3) -> (N,3) radians (rx, ry, rz)");
-  m.def(
-      "matrix_to_quat",
-      [](const CArray& a, const std::string& name) {
-        return convert<matrix_to_quat_batch, check_rotation_matrices>(a, {3, 3}, {4}, name.c_str());
-      },
-      py::arg("R"), py::arg("name") = "R", "(N,3,3) -> (N,4) (w, x, y, z), w >= 0");
-  m.def(
-      "quat_to_matrix",
-      [](const CArray& a, const std::string& name) {
-        return convert<quat_to_matrix_batch, check_quaternions>(a, {4}, {3, 3}, name.c_str());
-      },
-      py::arg("q"), py::arg("name") = "q", "(N,4) (w, x, y, z) -> (N,3,3)");
-  m.def(
-      "matrix_to_rotvec",
-      [](const CArray& a, const std::string& name) {
-        return convert<matrix_to_rotvec_batch, check_rotation_matrices>(a, {3, 3}, {3}, name.c_str());
-      },
-      py::arg("R"), py::arg("name") = "R", "(N,3,3) -> (N,3) rotation vectors (rad)");
-  m.def(
-      "rotvec_to_matrix",
-      [](const CArray& a, const std::string& name) {
-        return convert<rotvec_to_matrix_batch, check_angles>(a, {3}, {3, 3}, name.c_str());
-      },
-      py::arg("rotvec"), py::arg("name") = "rotvec", "(N,3) rotation vectors (rad) -> (N,3,3)");
-  m.def(
-      "quat_to_rotvec",
-      [](const CArray& a, const std::string& name) {
-        return convert<quat_to_rotvec_batch, check_quaternions>(a, {4}, {3}, name.c_str());
-      },
-      py::arg("q"), py::arg("name") = "q", "(N,4) -> (N,3) rotation vectors (rad)");
-  m.def(
-      "rotvec_to_quat",
-      [](const CArray& a, const std::string& name) {
-        return convert<rotvec_to_quat_batch, check_angles>(a, {3}, {4}, name.c_str());
-      },
-      py::arg("rotvec"), py::arg("name") = "rotvec", "(N,3) rotation vectors (rad) -> (N,4)");
+  def_convert<zyx_to_matrix_batch, check_angles>(m, "zyx_to_matrix", "zyx", {3}, {3, 3},
+                                                 "(N,3) radians (z, y, x), R = Rz Ry Rx -> (N,3,3)");
+  def_convert<matrix_to_zyx_batch, check_rotation_matrices>(m, "matrix_to_zyx", "R", {3, 3}, {3},
+                                                            "(N,3,3) -> (N,3) radians (z, y, x)");
+  def_convert<xyz_fixed_to_matrix_batch, check_angles>(m, "xyz_fixed_to_matrix", "xyz", {3}, {3, 3},
+                                                       "(N,3) radians (rx, ry, rz), R = Rz Ry Rx -> (N,3,3)");
+  def_convert<matrix_to_xyz_fixed_batch, check_rotation_matrices>(m, "matrix_to_xyz_fixed", "R", {3, 3}, {3},
+                                                                  "(N,3,3) -> (N,3) radians (rx, ry, rz)");
+  def_convert<matrix_to_quat_batch, check_rotation_matrices>(m, "matrix_to_quat", "R", {3, 3}, {4},
+                                                             "(N,3,3) -> (N,4) (w, x, y, z), w >= 0");
+  def_convert<quat_to_matrix_batch, check_quaternions>(m, "quat_to_matrix", "q", {4}, {3, 3},
+                                                       "(N,4) (w, x, y, z) -> (N,3,3)");
+  def_convert<matrix_to_rotvec_batch, check_rotation_matrices>(m, "matrix_to_rotvec", "R", {3, 3}, {3},
+                                                               "(N,3,3) -> (N,3) rotation vectors (rad)");
+  def_convert<rotvec_to_matrix_batch, check_angles>(m, "rotvec_to_matrix", "rotvec", {3}, {3, 3},
+                                                    "(N,3) rotation vectors (rad) -> (N,3,3)");
+  def_convert<quat_to_rotvec_batch, check_quaternions>(m, "quat_to_rotvec", "q", {4}, {3},
+                                                       "(N,4) -> (N,3) rotation vectors (rad)");
+  def_convert<rotvec_to_quat_batch, check_angles>(m, "rotvec_to_quat", "rotvec", {3}, {4},
+                                                  "(N,3) rotation vectors (rad) -> (N,4)");
 
-  m.def(
-      "quat_canonicalize",
-      [](const CArray& q) {
-        const std::size_t n = batch_size(q, {4}, "q");
-        CArray out = empty({static_cast<py::ssize_t>(n), 4});
-        const double* src = q.data();
-        double* dst = out.mutable_data();
-        {
-          py::gil_scoped_release release;
-          check_quaternions(src, n, "q");
-          std::copy(src, src + 4 * n, dst);
-          quat_canonicalize_batch(dst, n);
-        }
-        return out;
-      },
-      py::arg("q"), "(N,4) -> unit quaternions with w >= 0");
-  m.def(
-      "quat_make_continuous",
-      [](const CArray& q) {
-        const std::size_t n = batch_size(q, {4}, "q");
-        CArray out = empty({static_cast<py::ssize_t>(n), 4});
-        const double* src = q.data();
-        double* dst = out.mutable_data();
-        {
-          py::gil_scoped_release release;
-          check_quaternions(src, n, "q");
-          std::copy(src, src + 4 * n, dst);
-          quat_make_continuous_batch(dst, n);
-        }
-        return out;
-      },
-      py::arg("q"), "(N,4) -> unit quaternions, sign-continuous along the sequence");
+  m.def("quat_canonicalize", &quat_in_place<quat_canonicalize_batch>, py::arg("q"),
+        "(N,4) -> unit quaternions with w >= 0");
+  m.def("quat_make_continuous", &quat_in_place<quat_make_continuous_batch>, py::arg("q"),
+        "(N,4) -> unit quaternions, sign-continuous along the sequence");
   m.def(
       "quat_slerp",
       [](const CArray& q0, const CArray& q1, const CArray& t) {

@@ -26,7 +26,7 @@ inline std::string shape_str(const py::array& a) {
 }
 
 /// Checks that `a` has shape (N, tail...) and returns N.
-inline std::size_t batch_size(const CArray& a, std::initializer_list<py::ssize_t> tail, const char* name) {
+inline std::size_t batch_size(const CArray& a, const std::vector<py::ssize_t>& tail, const char* name) {
   bool ok = a.ndim() == static_cast<py::ssize_t>(tail.size() + 1);
   py::ssize_t k = 1;
   for (auto d : tail) {
@@ -44,6 +44,13 @@ inline std::size_t batch_size(const CArray& a, std::initializer_list<py::ssize_t
 }
 
 inline CArray empty(std::vector<py::ssize_t> shape) { return CArray(shape); }
+
+/// A dict of named results, e.g. dict_of({{"q", q}, {"status", status}}).
+inline py::dict dict_of(std::initializer_list<std::pair<const char*, py::object>> items) {
+  py::dict d;
+  for (const auto& [key, value] : items) d[key] = value;
+  return d;
+}
 
 }  // namespace hp6glue::py_util
 

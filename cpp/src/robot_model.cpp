@@ -102,19 +102,16 @@ RobotModel RobotModel::from_urdf_file(const std::string& path, const std::string
   }
 }
 
-RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::string& base, const std::string& tip,
-                                        const std::string& base_dir) {
-  const std::string src = "<urdf string>";
-  urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
-  if (!model) throw InputError(src + ": not a valid URDF (urdfdom could not parse it)");
-  if (!model->getLink(base))
-    throw InputError(src + ": base link '" + base + "' is not in robot '" + model->getName() + "'");
-  if (!model->getLink(tip))
-    throw InputError(src + ": tip link '" + tip + "' is not in robot '" + model->getName() + "'");
+namespace {
 
-  // Walk up from the tip; the base must be met.
-  std::vector<urdf::LinkConstSharedPtr> up;
-  for (urdf::LinkConstSharedPtr l = model->getLink(tip); l; l = l->getParent()) {
+// The links from base to tip, base first; InputError unless tip is below base.
+std::vector<urdf::LinkConstSharedPtr> chain_links(const urdf::ModelInterface& model, const std::string& base,
+                                                  const std::string& tip, const std::string& src) {
+  if (!model.getLink(base))
+    throw InputError(src + ": base link '" + base + "' is not in robot '" + model.getName() + "'");
+  if (!model.getLink(tip)) throw InputError(src + ": tip link '" + tip + "' is not in robot '" + model.getName() + "'");
+  std::vector<urdf::LinkConstSharedPtr> up;  // walk up from the tip; the base must be met
+  for (urdf::LinkConstSharedPtr l = model.getLink(tip); l; l = l->getParent()) {
     up.push_back(l);
     if (l->name == base) break;
   }
@@ -122,6 +119,129 @@ RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::strin
     throw InputError(src + ": tip link '" + tip + "' is not below base link '" + base +
                      "': no serial chain between them");
   std::reverse(up.begin(), up.end());
+  return up;
+}
+
+// The chain joint of a URDF joint: name, links, origin, type and unit axis (q_index is the caller's).
+ChainJoint chain_joint(const urdf::Joint& uj, const std::string& parent, const std::string& child,
+                       const std::string& src) {
+  ChainJoint j;
+  j.name = uj.name;
+  j.parent_link = parent;
+  j.child_link = child;
+  j.origin = to_eigen(uj.parent_to_joint_origin_transform);
+  if (uj.mimic) throw InputError(src + ": joint '" + uj.name + "' is a mimic joint: not a plain serial chain");
+  switch (uj.type) {
+    case urdf::Joint::FIXED:
+      j.type = ChainJoint::Type::Fixed;
+      return j;
+    case urdf::Joint::REVOLUTE:
+      j.type = ChainJoint::Type::Revolute;
+      break;
+    case urdf::Joint::CONTINUOUS:
+      j.type = ChainJoint::Type::Continuous;
+      break;
+    case urdf::Joint::PRISMATIC:
+      j.type = ChainJoint::Type::Prismatic;
+      break;
+    default:
+      throw InputError(src + ": joint '" + uj.name + "' is floating or planar: not a serial chain of 1-DOF joints");
+  }
+  const Eigen::Vector3d axis(uj.axis.x, uj.axis.y, uj.axis.z);
+  if (!(axis.norm() > 1e-12)) throw InputError(src + ": joint '" + uj.name + "' has a zero axis");
+  j.axis = axis.normalized();
+  return j;
+}
+
+// Limits of a movable joint: a continuous joint has none in position; any other needs its <limit>.
+JointLimits joint_limits(const urdf::Joint& uj, ChainJoint::Type type, const std::string& src) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  JointLimits lim{-inf, inf, inf};
+  if (uj.limits) {
+    if (type != ChainJoint::Type::Continuous) {
+      lim.lower = uj.limits->lower;
+      lim.upper = uj.limits->upper;
+    }
+    if (uj.limits->velocity > 0) lim.velocity = uj.limits->velocity;
+  } else if (type != ChainJoint::Type::Continuous) {
+    throw InputError(src + ": joint '" + uj.name + "' has no <limit>");
+  }
+  if (lim.lower > lim.upper) throw InputError(src + ": joint '" + uj.name + "' has lower limit > upper limit");
+  return lim;
+}
+
+// The KDL joint of a chain joint (None for a fixed one).
+KDL::Joint kdl_joint(const ChainJoint& j) {
+  if (j.type == ChainJoint::Type::Fixed) return KDL::Joint(j.name, KDL::Joint::None);
+  const KDL::Frame F = to_kdl(j.origin);
+  const KDL::Vector a = F.M * KDL::Vector(j.axis.x(), j.axis.y(), j.axis.z());
+  return KDL::Joint(j.name, F.p, a,
+                    j.type == ChainJoint::Type::Prismatic ? KDL::Joint::TransAxis : KDL::Joint::RotAxis);
+}
+
+// Links below `link` reached by fixed joints only and not on the chain, with their offsets from it.
+std::vector<std::pair<std::string, Eigen::Isometry3d>> fixed_descendants(const urdf::LinkConstSharedPtr& link,
+                                                                         const std::vector<std::string>& chain) {
+  std::vector<std::pair<std::string, Eigen::Isometry3d>> out;
+  std::vector<std::pair<urdf::LinkConstSharedPtr, Eigen::Isometry3d>> stack{{link, Eigen::Isometry3d::Identity()}};
+  while (!stack.empty()) {
+    auto [l, T] = stack.back();
+    stack.pop_back();
+    for (const auto& child : l->child_links) {
+      if (!child->parent_joint || child->parent_joint->type != urdf::Joint::FIXED) continue;
+      if (std::find(chain.begin(), chain.end(), child->name) != chain.end()) continue;
+      const Eigen::Isometry3d Tc = T * to_eigen(child->parent_joint->parent_to_joint_origin_transform);
+      out.emplace_back(child->name, Tc);
+      stack.emplace_back(child, Tc);
+    }
+  }
+  return out;
+}
+
+// One <collision> element of a chain link.
+CollisionGeometry link_collision(const urdf::Collision& c, const std::string& link, const std::string& base_dir,
+                                 const std::string& src) {
+  CollisionGeometry g;
+  g.link = link;
+  g.origin = to_eigen(c.origin);
+  switch (c.geometry->type) {
+    case urdf::Geometry::MESH: {
+      const auto* mesh = static_cast<const urdf::Mesh*>(c.geometry.get());
+      g.type = CollisionGeometry::Type::Mesh;
+      g.mesh_path = resolve_mesh(mesh->filename, base_dir, src);
+      g.scale = Eigen::Vector3d(mesh->scale.x, mesh->scale.y, mesh->scale.z);
+      break;
+    }
+    case urdf::Geometry::BOX: {
+      const auto* b = static_cast<const urdf::Box*>(c.geometry.get());
+      g.type = CollisionGeometry::Type::Box;
+      g.size = Eigen::Vector3d(b->dim.x, b->dim.y, b->dim.z);
+      break;
+    }
+    case urdf::Geometry::CYLINDER: {
+      const auto* cy = static_cast<const urdf::Cylinder*>(c.geometry.get());
+      g.type = CollisionGeometry::Type::Cylinder;
+      g.size = Eigen::Vector3d(cy->radius, cy->length, 0);
+      break;
+    }
+    case urdf::Geometry::SPHERE: {
+      const auto* sp = static_cast<const urdf::Sphere*>(c.geometry.get());
+      g.type = CollisionGeometry::Type::Sphere;
+      g.size = Eigen::Vector3d(sp->radius, 0, 0);
+      break;
+    }
+  }
+  return g;
+}
+
+}  // namespace
+
+RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::string& base, const std::string& tip,
+                                        const std::string& base_dir) {
+  const std::string src = "<urdf string>";
+  urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
+  if (!model) throw InputError(src + ": not a valid URDF (urdfdom could not parse it)");
+  const std::vector<urdf::LinkConstSharedPtr> up = chain_links(*model, base, tip, src);
 
   RobotModel m;
   m.name_ = model->getName();
@@ -129,55 +249,13 @@ RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::strin
   for (std::size_t i = 0; i < up.size(); ++i) {
     m.link_names_.push_back(up[i]->name);
     if (i == 0) continue;
-    const urdf::JointConstSharedPtr uj = up[i]->parent_joint;
-    ChainJoint j;
-    j.name = uj->name;
-    j.parent_link = up[i - 1]->name;
-    j.child_link = up[i]->name;
-    j.origin = to_eigen(uj->parent_to_joint_origin_transform);
-    if (uj->mimic) throw InputError(src + ": joint '" + uj->name + "' is a mimic joint: not a plain serial chain");
-    switch (uj->type) {
-      case urdf::Joint::FIXED:
-        j.type = ChainJoint::Type::Fixed;
-        break;
-      case urdf::Joint::REVOLUTE:
-        j.type = ChainJoint::Type::Revolute;
-        break;
-      case urdf::Joint::CONTINUOUS:
-        j.type = ChainJoint::Type::Continuous;
-        break;
-      case urdf::Joint::PRISMATIC:
-        j.type = ChainJoint::Type::Prismatic;
-        break;
-      default:
-        throw InputError(src + ": joint '" + uj->name + "' is floating or planar: not a serial chain of 1-DOF joints");
-    }
-    KDL::Joint kj(uj->name, KDL::Joint::None);
+    ChainJoint j = chain_joint(*up[i]->parent_joint, up[i - 1]->name, up[i]->name, src);
     if (j.type != ChainJoint::Type::Fixed) {
-      Eigen::Vector3d axis(uj->axis.x, uj->axis.y, uj->axis.z);
-      if (!(axis.norm() > 1e-12)) throw InputError(src + ": joint '" + uj->name + "' has a zero axis");
-      j.axis = axis.normalized();
       j.q_index = static_cast<int>(m.joint_names_.size());
       m.joint_names_.push_back(j.name);
-      JointLimits lim{-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
-                      std::numeric_limits<double>::infinity()};
-      if (uj->limits) {
-        if (j.type != ChainJoint::Type::Continuous) {
-          lim.lower = uj->limits->lower;
-          lim.upper = uj->limits->upper;
-        }
-        if (uj->limits->velocity > 0) lim.velocity = uj->limits->velocity;
-      } else if (j.type != ChainJoint::Type::Continuous) {
-        throw InputError(src + ": joint '" + uj->name + "' has no <limit>");
-      }
-      if (lim.lower > lim.upper) throw InputError(src + ": joint '" + uj->name + "' has lower limit > upper limit");
-      m.limits_.push_back(lim);
-      const KDL::Frame F = to_kdl(j.origin);
-      const KDL::Vector a = F.M * KDL::Vector(j.axis.x(), j.axis.y(), j.axis.z());
-      kj = KDL::Joint(uj->name, F.p, a,
-                      j.type == ChainJoint::Type::Prismatic ? KDL::Joint::TransAxis : KDL::Joint::RotAxis);
+      m.limits_.push_back(joint_limits(*up[i]->parent_joint, j.type, src));
     }
-    kdl->chain.addSegment(KDL::Segment(up[i]->name, kj, to_kdl(j.origin)));
+    kdl->chain.addSegment(KDL::Segment(up[i]->name, kdl_joint(j), to_kdl(j.origin)));
     m.chain_joints_.push_back(j);
   }
   if (m.joint_names_.empty()) throw InputError(src + ": no movable joint between '" + base + "' and '" + tip + "'");
@@ -185,58 +263,12 @@ RobotModel RobotModel::from_urdf_string(const std::string& xml, const std::strin
   // Frames: chain links, then links hanging off them by fixed joints only (e.g. tool0 below flange).
   for (std::size_t i = 0; i < m.link_names_.size(); ++i)
     m.frames_.push_back({m.link_names_[i], i, Eigen::Isometry3d::Identity()});
-  for (std::size_t i = 0; i < up.size(); ++i) {
-    std::vector<std::pair<urdf::LinkConstSharedPtr, Eigen::Isometry3d>> stack{{up[i], Eigen::Isometry3d::Identity()}};
-    while (!stack.empty()) {
-      auto [link, T] = stack.back();
-      stack.pop_back();
-      for (const auto& child : link->child_links) {
-        if (!child->parent_joint || child->parent_joint->type != urdf::Joint::FIXED) continue;
-        if (std::find(m.link_names_.begin(), m.link_names_.end(), child->name) != m.link_names_.end()) continue;
-        const Eigen::Isometry3d Tc = T * to_eigen(child->parent_joint->parent_to_joint_origin_transform);
-        m.frames_.push_back({child->name, i, Tc});
-        stack.emplace_back(child, Tc);
-      }
-    }
-  }
+  for (std::size_t i = 0; i < up.size(); ++i)
+    for (auto& [name, T] : fixed_descendants(up[i], m.link_names_)) m.frames_.push_back({name, i, T});
 
-  // Collision geometry of every chain link.
-  for (const auto& l : up) {
-    for (const auto& c : l->collision_array) {
-      if (!c || !c->geometry) continue;
-      CollisionGeometry g;
-      g.link = l->name;
-      g.origin = to_eigen(c->origin);
-      switch (c->geometry->type) {
-        case urdf::Geometry::MESH: {
-          const auto* mesh = static_cast<const urdf::Mesh*>(c->geometry.get());
-          g.type = CollisionGeometry::Type::Mesh;
-          g.mesh_path = resolve_mesh(mesh->filename, base_dir, src);
-          g.scale = Eigen::Vector3d(mesh->scale.x, mesh->scale.y, mesh->scale.z);
-          break;
-        }
-        case urdf::Geometry::BOX: {
-          const auto* b = static_cast<const urdf::Box*>(c->geometry.get());
-          g.type = CollisionGeometry::Type::Box;
-          g.size = Eigen::Vector3d(b->dim.x, b->dim.y, b->dim.z);
-          break;
-        }
-        case urdf::Geometry::CYLINDER: {
-          const auto* cy = static_cast<const urdf::Cylinder*>(c->geometry.get());
-          g.type = CollisionGeometry::Type::Cylinder;
-          g.size = Eigen::Vector3d(cy->radius, cy->length, 0);
-          break;
-        }
-        case urdf::Geometry::SPHERE: {
-          const auto* s = static_cast<const urdf::Sphere*>(c->geometry.get());
-          g.type = CollisionGeometry::Type::Sphere;
-          g.size = Eigen::Vector3d(s->radius, 0, 0);
-          break;
-        }
-      }
-      m.collision_.push_back(g);
-    }
-  }
+  for (const auto& l : up)  // collision geometry of every chain link
+    for (const auto& c : l->collision_array)
+      if (c && c->geometry) m.collision_.push_back(link_collision(*c, l->name, base_dir, src));
   m.kdl_ = kdl;
   return m;
 }

@@ -162,27 +162,23 @@ void zyx_to_matrix_batch(const double* zyx, std::size_t n, double* R) {
   for (std::size_t i = 0; i < n; ++i) mat_out(R + 9 * i) = zyx_to_matrix(zyx[3 * i], zyx[3 * i + 1], zyx[3 * i + 2]);
 }
 
-void matrix_to_zyx_batch(const double* R, std::size_t n, double* zyx) {
+namespace {
+// The (z, y, x) Euler angles of each matrix, in that order or reversed (the fixed-axis x, y, z angles).
+void matrix_angles_batch(const double* R, std::size_t n, double* out, bool reversed) {
   for (std::size_t i = 0; i < n; ++i) {
     const Eigen::Vector3d a = matrix_to_zyx(mat_in(R + 9 * i));
-    zyx[3 * i] = a[0];
-    zyx[3 * i + 1] = a[1];
-    zyx[3 * i + 2] = a[2];
+    for (int k = 0; k < 3; ++k) out[3 * i + k] = a[reversed ? 2 - k : k];
   }
 }
+}  // namespace
+
+void matrix_to_zyx_batch(const double* R, std::size_t n, double* zyx) { matrix_angles_batch(R, n, zyx, false); }
 
 void xyz_fixed_to_matrix_batch(const double* xyz, std::size_t n, double* R) {
   for (std::size_t i = 0; i < n; ++i) mat_out(R + 9 * i) = zyx_to_matrix(xyz[3 * i + 2], xyz[3 * i + 1], xyz[3 * i]);
 }
 
-void matrix_to_xyz_fixed_batch(const double* R, std::size_t n, double* xyz) {
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d a = matrix_to_zyx(mat_in(R + 9 * i));
-    xyz[3 * i] = a[2];
-    xyz[3 * i + 1] = a[1];
-    xyz[3 * i + 2] = a[0];
-  }
-}
+void matrix_to_xyz_fixed_batch(const double* R, std::size_t n, double* xyz) { matrix_angles_batch(R, n, xyz, true); }
 
 void matrix_to_quat_batch(const double* R, std::size_t n, double* q) {
   for (std::size_t i = 0; i < n; ++i) store4(matrix_to_quat(mat_in(R + 9 * i)), q + 4 * i);

@@ -6,8 +6,8 @@ in a child process with memory and time limits for the few only assimp reads, on
   A glTF's external buffers are read the same way and only from the glTF's own folder.
 - COLLADA (.dae), 3DS and FBX are read by assimp, whose importers can crash or spin on a corrupt file:
   after a size and header check, in a child process limited to :data:`ASSIMP_MEMORY_LIMIT` bytes of
-  address space and :data:`ASSIMP_TIME_LIMIT` seconds; a crash, a limit or an error there is an
-  InputError naming the file.
+  address space, :data:`ASSIMP_CPU_LIMIT` s of CPU time and :data:`ASSIMP_TIME_LIMIT` s of wall-clock
+  time; a crash, a limit or an error there is an InputError naming the file.
 - Both results pass :func:`validate_mesh`: finite coordinates within :data:`MAX_COORDINATE` m, integer
   indices in range, at most :data:`MAX_TRIANGLES` triangles, zero-area triangles dropped, at least one
   left. The C++ core checks the indices again (it never trusts its caller).
@@ -23,7 +23,6 @@ import contextlib
 import io
 import json
 import logging
-import math
 import os
 import signal
 import struct
@@ -42,6 +41,7 @@ from .errors import InputError
 from .io import check_input_file, display_name, raised_in, read_input_bytes
 
 __all__ = [
+    "ASSIMP_CPU_LIMIT",
     "ASSIMP_FORMATS",
     "ASSIMP_MEMORY_LIMIT",
     "ASSIMP_TIME_LIMIT",
@@ -60,12 +60,16 @@ MAX_TRIANGLES = 2_000_000
 #: Largest coordinate magnitude (m, after scale) of a mesh for the collision scene: a robot cell is tens
 #: of metres; beyond this FCL's bounding volumes lose the precision a millimetre clearance needs.
 MAX_COORDINATE = 1000.0
-#: Address-space limit (bytes) and wall-clock limit (s) of the child process that runs assimp ([U] defaults).
-#: The time limit includes the child's start (~0.3 s) and keeps a file that makes assimp spin within 5 s
-#: of the call; a real COLLADA/3DS/FBX cell object loads in well under a second (a larger one: convert it
-#: to STL or glTF, which trimesh reads in-process with no such limit).
+#: Limits of the child process that runs assimp ([U] defaults): address space (bytes), CPU time (whole
+#: seconds, RLIMIT_CPU: SIGXCPU at the limit, SIGKILL a second later) and wall-clock time (s). The CPU
+#: limit stops an importer that spins: on an idle machine within ~3 s of the call, well inside 5 s,
+#: including the child's start (~0.4 s of CPU); it does not count the time other processes take from a
+#: loaded machine, so a real file is not refused for the load. The wall-clock limit ends a child that
+#: blocks without using CPU. A real COLLADA/3DS/FBX cell object loads in well under a second (a larger
+#: one: convert it to STL or glTF, which trimesh reads in-process with no such limits).
 ASSIMP_MEMORY_LIMIT = 2 << 30
-ASSIMP_TIME_LIMIT = 4.0
+ASSIMP_CPU_LIMIT = 3
+ASSIMP_TIME_LIMIT = 30.0
 
 #: File suffix -> trimesh file type.
 TRIMESH_FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off", ".gltf": "gltf", ".glb": "glb"}
@@ -346,9 +350,9 @@ def _assimp_isolated(path: str | os.PathLike[str], suffix: str, max_triangles: i
             raise InputError(
                 f"assimp took more than the {ASSIMP_TIME_LIMIT:g} s limit reading the file", path=name
             ) from None
-        if proc.returncode == -signal.SIGXCPU:  # RLIMIT_CPU: the same limit in CPU time
+        if proc.returncode in (-signal.SIGXCPU, -signal.SIGKILL):  # RLIMIT_CPU's soft and hard limit
             raise InputError(
-                f"assimp took more than the {ASSIMP_TIME_LIMIT:g} s limit reading the file", path=name
+                f"assimp used more than the {ASSIMP_CPU_LIMIT} s CPU limit reading the file", path=name
             )
         if proc.returncode < 0:
             sig = signal.Signals(-proc.returncode).name
@@ -368,7 +372,7 @@ def _limit_child() -> None:
     import resource
 
     resource.setrlimit(resource.RLIMIT_AS, (ASSIMP_MEMORY_LIMIT, ASSIMP_MEMORY_LIMIT))
-    cpu = max(1, math.ceil(ASSIMP_TIME_LIMIT))  # whole seconds; the wall-clock limit is the finer one
+    cpu = max(1, int(ASSIMP_CPU_LIMIT))
     resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
 

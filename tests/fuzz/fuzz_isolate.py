@@ -197,6 +197,7 @@ class Worker:
                 seconds, cpu = time.perf_counter() - t0, sum(os.times()[:4]) - c0
                 shutil.rmtree(workdir, ignore_errors=True)
                 _send(w, (msg, seconds, cpu))
+            shutil.rmtree(root, ignore_errors=True)
         finally:
             os._exit(0)
 

@@ -20,11 +20,11 @@ from fuzz_targets import TARGETS, Target, _seeds_dae
 from hp6glue.errors import InputError
 
 
-def test_the_assimp_time_limit_keeps_a_hang_within_5_s():
+def test_the_assimp_cpu_limit_keeps_a_spinning_importer_within_5_s():
     from hp6glue import meshes
 
-    # the limit covers the child's start, so a spinning importer is stopped before 5 s have passed
-    assert 0 < meshes.ASSIMP_TIME_LIMIT <= 4.5
+    # RLIMIT_CPU: SIGXCPU at the limit, SIGKILL one second later; both counted from the child's start
+    assert 1 <= meshes.ASSIMP_CPU_LIMIT and meshes.ASSIMP_CPU_LIMIT + 1 < 5
 
 
 def test_a_child_over_the_time_limit_is_killed_and_an_input_error_names_the_file(tmp_path, monkeypatch):
