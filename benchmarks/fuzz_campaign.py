@@ -45,6 +45,7 @@ class Tally:
         self.done = 0
         self.slowest = self.cpu = self.wall = 0.0
         self.over_5s_wall = 0
+        self.starved = 0  # past the wall watchdog, then read alone within it (load, not a hang)
         self.failures: list[str] = []
 
     def add(self, kind: str, seconds: float, cpu: float) -> None:
@@ -69,6 +70,14 @@ def run_turn(worker: Worker, tally: Tally, seeds: list[bytes], first: int, count
     for i in range(first, first + count):
         data = mutate(seeds[i % len(seeds)], rng_seed=i)
         out = worker.run(tally.name, data)
+        if out.kind == "hang" and "wall" in out.detail:
+            # the wall watchdog, not the CPU alarm: a loaded machine can starve a nice-19 worker for a
+            # minute; the input counts as a hang only if it hangs again alone with five times the time
+            again = Worker(worker.targets, memory_limit=worker.memory_limit, cpu_limit=worker.cpu_limit,
+                           wall_limit=5 * worker.wall_limit)  # fmt: skip
+            out = again.run(tally.name, data)
+            again.recycle()
+            tally.starved += out.kind != "hang"
         tally.add(out.kind, out.seconds, out.cpu)
         if out.kind in FAILURES:
             bad += 1
@@ -117,7 +126,7 @@ def main() -> int:
             bad += run_turn(worker, t, seeds[t.name], args.start + t.done, n)
         if args.progress:
             state = {
-                t.name: {"inputs": t.done, **t.counts, "over_5s_wall": t.over_5s_wall, "slowest_s": t.slowest,
+                t.name: {"inputs": t.done, **t.counts, "over_5s_wall": t.over_5s_wall, "starved": t.starved, "slowest_s": t.slowest,
                          "failures": t.failures}
                 for t in tallies.values()
             }  # fmt: skip
