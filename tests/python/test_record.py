@@ -229,7 +229,8 @@ def _after_records(proc, out):
 
 
 def test_ctrl_c_leaves_a_readable_file_naming_the_ending(tmp_path):
-    code, out, err = _cli(tmp_path, "--duration", "60", wait=_after_records)
+    # a duration far beyond the wait, so that a loaded machine cannot finish the recording before the Ctrl-C
+    code, out, err = _cli(tmp_path, "--duration", "900", wait=_after_records)
     assert code == 3, err
     assert _ending(out)["ending"] == "interrupted"
     _readable(out)
