@@ -1,11 +1,15 @@
-"""Fuzzing every capture parser (hypothesis, 10k inputs in total): only InputError, never another exception.
+"""Fuzzing every capture parser (hypothesis): only InputError, never another exception.
 
-Inputs are valid recordings with random insertions, deletions and overwrites, plus arbitrary bytes.
+Inputs are valid recordings with random insertions, deletions and overwrites, plus arbitrary bytes. The test
+suite runs ``HP6GLUE_FUZZ_EACH`` inputs per parser (300 by default, to keep CI short); the campaign of
+10,000+ per parser in child processes is ``benchmarks/fuzz_campaign.py`` (docs/robustness.md), and
+``HP6GLUE_FUZZ_EACH=2000 pytest tests/python/test_capture_fuzz.py`` runs this file at depth.
 """
 
 from __future__ import annotations
 
 import io
+import os
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -22,7 +26,7 @@ from hp6glue.capture.writers import (
 )
 from hp6glue.errors import InputError
 
-N_EACH = 2000  # x 5 parsers/layouts = 10k inputs
+N_EACH = int(os.environ.get("HP6GLUE_FUZZ_EACH", "300"))  # per parser/layout (5 of them)
 
 
 def _frames(n=12, sensors=(1, 2)):
