@@ -21,7 +21,16 @@ import numpy as np
 
 from ..errors import InputError
 from .model import Issue
-from .raw import RawFile, RawStream, orientation_to_quat, parse_numeric_lines, parse_units
+from .raw import (
+    RawFile,
+    RawStream,
+    iter_lines,
+    orientation_to_quat,
+    parse_numeric_lines,
+    parse_numeric_text,
+    parse_units,
+    same_as_previous,
+)
 
 __all__ = ["ColumnMap", "SensorColumns", "detect_layout", "parse_csv"]
 
@@ -178,10 +187,139 @@ def _index(header: list[str], col: Col, path, line: int) -> int:
     raise InputError(f"column {col!r} not in the header", path=path, line=line, field=str(col))
 
 
+@dataclass
+class _Header:
+    """The lines before the data: ``# key: value`` comments, the header's fields and where the data start."""
+
+    meta: dict[str, str]
+    index: int  # 0-based line of the header
+    fields: list[str]
+    delimiter: str | None
+    body_start: int  # offset of the first data line in the text
+
+
+def _read_header(text: str, path) -> _Header:
+    meta: dict[str, str] = {}
+    h = 0
+    for line, nxt in iter_lines(text):
+        if line.strip() and not line.lstrip().startswith("#"):
+            delim = next((d for d in (",", ";", "\t") if d in line), None)
+            fields = [_clean_name(x) for x in (line.split(delim) if delim else line.split())]
+            return _Header(meta, h, fields, delim, nxt)
+        m = re.match(r"\s*#\s*([A-Za-z_]+)\s*[:=]\s*(.*?)\s*$", line)
+        if m:
+            meta[m.group(1).lower()] = m.group(2)
+        h += 1
+    raise InputError("no header line: not a recording", path=path, line=max(1, h))
+
+
+def _column_map(header: _Header, column_map: ColumnMap | dict | None, path) -> ColumnMap:
+    if column_map is not None:
+        return column_map if isinstance(column_map, ColumnMap) else ColumnMap.from_dict(column_map)
+    cmap = detect_layout(header.fields)
+    if cmap is None:
+        raise InputError(
+            "not a recording: the header is not a known CSV layout (FieldTrip: sensor, sample, timestamp, "
+            "position*, orientation*; corpus: Time, w1.., loc1_x..); for another layout give a column map "
+            "(column_map= / --columns)",
+            path=path,
+            line=header.index + 1,
+        )
+    return cmap
+
+
+def _sensor_columns(header: list[str], sid: int, sc: SensorColumns, path, hl: int) -> dict[str, list[int]]:
+    """Header indices of one sensor's columns: ``position`` and one orientation form (``error``)."""
+    d: dict[str, list[int]] = {"position": [_index(header, c, path, hl) for c in sc.position]}
+    forms = [(k, v) for k, v in (("quaternion", sc.quaternion), ("euler", sc.euler), ("dcm", sc.dcm)) if v]
+    if len(forms) != 1:
+        raise InputError(
+            f"sensor {sid}: give exactly one of quaternion, euler, dcm columns", path=path, field="column_map"
+        )
+    kind, cols = forms[0]
+    want = {"quaternion": 4, "euler": 3, "dcm": 9}[kind]
+    if len(cols) != want or len(sc.position) != 3:
+        raise InputError(
+            f"sensor {sid}: {kind} needs {want} columns and position 3", path=path, field="column_map"
+        )
+    d[kind] = [_index(header, c, path, hl) for c in cols]
+    if sc.error is not None:
+        d["error"] = [_index(header, sc.error, path, hl)]
+    return d
+
+
+def _declared(
+    header: _Header, cmap: ColumnMap, first_position: int, device: str, path
+) -> tuple[str | None, str, float | None, str]:
+    """What the file declares: (units, how, rate_hz, device)."""
+    meta = header.meta
+    units, reason = None, ""
+    if cmap.units is not None:
+        units, reason = parse_units(cmap.units, path=path, field="column_map.units"), "declared (column map)"
+    elif "units" in meta:
+        units = parse_units(meta["units"], path=path, field="# units")
+        reason = "declared (file comment '# units')"
+    else:
+        name = header.fields[first_position]
+        m = _UNIT_SUFFIX.search(name)
+        if m:
+            units, reason = parse_units(m.group(1), path=path, field=name), f"declared (column name {name!r})"
+    rate = None
+    if "rate_hz" in meta:
+        try:
+            rate = float(meta["rate_hz"])
+        except ValueError:
+            raise InputError(f"bad rate_hz {meta['rate_hz']!r}", path=path, field="# rate_hz") from None
+    dev = meta.get("device", device).upper() if "device" in meta else device
+    return units, reason, rate, dev
+
+
+def _data_rows(
+    text: str, header: _Header, used: list[int], path, data: bytes | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Values of the data lines' used columns, which lines parsed, and their 1-based line numbers."""
+    ncols, delim, first = len(header.fields), header.delimiter, header.index + 2
+    usecols = None if used == list(range(ncols)) else used
+    vals = parse_numeric_text(text, header.body_start, ncols, delim, usecols, data=data)
+    if vals is not None:  # every line a row of numbers: no list of lines needed
+        return vals, np.ones(len(vals), dtype=bool), np.arange(len(vals), dtype=np.int64) + first
+    data_lines = text[header.body_start :].splitlines()
+    while data_lines and not data_lines[-1].strip():
+        data_lines.pop()
+    if "" in data_lines:  # blank lines inside the data are skipped silently (as CSV readers do)
+        keep_idx = [i for i, ln in enumerate(data_lines) if ln]
+        data_lines = [data_lines[i] for i in keep_idx]
+        line_no = np.asarray(keep_idx, dtype=np.int64) + first
+    else:
+        line_no = np.arange(len(data_lines), dtype=np.int64) + first
+    if not data_lines:
+        raise InputError("header but no data rows: not a recording", path=path, line=header.index + 1)
+    vals, ok = parse_numeric_lines(data_lines, ncols, delim, usecols)
+    if ok.sum() == 0 or ok.sum() < 0.5 * ok.size:
+        raise InputError(
+            f"not a recording: most rows are not {ncols} numbers",
+            path=path,
+            line=int(line_no[np.flatnonzero(~ok)[0]]),
+        )
+    return vals, ok, line_no
+
+
+def _rows_issue(kind: str, mask: np.ndarray, message: str, lines: np.ndarray, action: str) -> Issue:
+    n = int(mask.sum())
+    return Issue(kind, n, action, f"{n} {message}", [int(w) for w in lines[mask][:20]], "line")
+
+
 def parse_csv(
-    text: str, *, path=None, column_map: ColumnMap | dict | None = None, device: str = "unknown"
+    text: str,
+    *,
+    path=None,
+    column_map: ColumnMap | dict | None = None,
+    device: str = "unknown",
+    data: bytes | None = None,
 ) -> RawFile:
     """Decode a CSV recording (see the module docstring for the layouts).
+
+    ``data``, optional: the bytes ``text`` was decoded from (spares encoding it again for the parser).
 
     Returns
     -------
@@ -190,197 +328,40 @@ def parse_csv(
     """
     if text.startswith("\ufeff"):
         text = text[1:]
-    lines = text.splitlines()
-    meta: dict[str, str] = {}
-    h = 0
-    while h < len(lines) and (not lines[h].strip() or lines[h].lstrip().startswith("#")):
-        m = re.match(r"\s*#\s*([A-Za-z_]+)\s*[:=]\s*(.*?)\s*$", lines[h])
-        if m:
-            meta[m.group(1).lower()] = m.group(2)
-        h += 1
-    if h >= len(lines):
-        raise InputError("no header line: not a recording", path=path, line=max(1, h))
-    header_line = lines[h]
-    delim = next((d for d in (",", ";", "\t") if d in header_line), None)
-    header = [_clean_name(x) for x in (header_line.split(delim) if delim else header_line.split())]
-    if column_map is None:
-        cmap = detect_layout(header)
-        if cmap is None:
-            raise InputError(
-                "not a recording: the header is not a known CSV layout (FieldTrip: sensor, sample, timestamp, "
-                "position*, orientation*; corpus: Time, w1.., loc1_x..); for another layout give a column map "
-                "(column_map= / --columns)",
-                path=path,
-                line=h + 1,
-            )
-    else:
-        cmap = column_map if isinstance(column_map, ColumnMap) else ColumnMap.from_dict(column_map)
-    # column indices
-    hl = h + 1
-    need: dict[str, int] = {}
-    if cmap.time is not None:
-        need["time"] = _index(header, cmap.time, path, hl)
-    if cmap.frame is not None:
-        need["frame"] = _index(header, cmap.frame, path, hl)
-    if cmap.sensor is not None:
-        need["sensor"] = _index(header, cmap.sensor, path, hl)
-    sensor_cols: dict[int, dict[str, list[int]]] = {}
-    for sid, sc in cmap.sensors.items():
-        d: dict[str, list[int]] = {"position": [_index(header, c, path, hl) for c in sc.position]}
-        forms = [
-            (k, v) for k, v in (("quaternion", sc.quaternion), ("euler", sc.euler), ("dcm", sc.dcm)) if v
-        ]
-        if len(forms) != 1:
-            raise InputError(
-                f"sensor {sid}: give exactly one of quaternion, euler, dcm columns",
-                path=path,
-                field="column_map",
-            )
-        kind, cols = forms[0]
-        want = {"quaternion": 4, "euler": 3, "dcm": 9}[kind]
-        if len(cols) != want or len(sc.position) != 3:
-            raise InputError(
-                f"sensor {sid}: {kind} needs {want} columns and position 3", path=path, field="column_map"
-            )
-        d[kind] = [_index(header, c, path, hl) for c in cols]
-        if sc.error is not None:
-            d["error"] = [_index(header, sc.error, path, hl)]
-        sensor_cols[sid] = d
-    used = sorted(
-        {i for v in need.values() for i in [v]}
-        | {i for d in sensor_cols.values() for v in d.values() for i in v}
-    )
-    # units
-    units, reason = None, ""
-    if cmap.units is not None:
-        units, reason = parse_units(cmap.units, path=path, field="column_map.units"), "declared (column map)"
-    elif "units" in meta:
-        units, reason = (
-            parse_units(meta["units"], path=path, field="# units"),
-            "declared (file comment '# units')",
-        )
-    else:
-        first_sensor = next(iter(sensor_cols.values()))
-        m = _UNIT_SUFFIX.search(header[first_sensor["position"][0]])
-        if m:
-            units = parse_units(m.group(1), path=path, field=header[first_sensor["position"][0]])
-            reason = f"declared (column name {header[first_sensor['position'][0]]!r})"
-    rate = None
-    if "rate_hz" in meta:
-        try:
-            rate = float(meta["rate_hz"])
-        except ValueError:
-            raise InputError(f"bad rate_hz {meta['rate_hz']!r}", path=path, field="# rate_hz") from None
-    dev = meta.get("device", device).upper() if "device" in meta else device
-
-    data_lines = lines[h + 1 :]
-    while data_lines and not data_lines[-1].strip():
-        data_lines.pop()
-    if "" in data_lines:  # blank lines inside the data are skipped silently (as CSV readers do)
-        keep_idx = [i for i, ln in enumerate(data_lines) if ln]
-        data_lines = [data_lines[i] for i in keep_idx]
-        line_no = np.asarray(keep_idx, dtype=np.int64) + h + 2
-    else:
-        line_no = np.arange(len(data_lines), dtype=np.int64) + h + 2
-    if not data_lines:
-        raise InputError("header but no data rows: not a recording", path=path, line=h + 1)
-    ncols = len(header)
-    full = used == list(range(ncols))
-    vals, ok = parse_numeric_lines(data_lines, ncols, delim, None if full else used)
+    header = _read_header(text, path)
+    cmap = _column_map(header, column_map, path)
+    fields, hl = header.fields, header.index + 1
+    need = {
+        k: _index(fields, c, path, hl)
+        for k, c in (("time", cmap.time), ("frame", cmap.frame), ("sensor", cmap.sensor))
+        if c is not None
+    }
+    sensor_cols = {sid: _sensor_columns(fields, sid, sc, path, hl) for sid, sc in cmap.sensors.items()}
+    used = sorted(set(need.values()) | {i for d in sensor_cols.values() for v in d.values() for i in v})
+    first_position = next(iter(sensor_cols.values()))["position"][0]
+    units, reason, rate, dev = _declared(header, cmap, first_position, device, path)
+    vals, ok, line_no = _data_rows(text, header, used, path, data)
+    ncols = len(fields)
     issues: list[Issue] = []
     bad = ~ok
-    if ok.sum() == 0 or ok.sum() < 0.5 * ok.size:
-        raise InputError(
-            f"not a recording: most rows are not {ncols} numbers",
-            path=path,
-            line=int(line_no[np.flatnonzero(bad)[0]]),
-        )
     if bad.any():
         issues.append(
-            Issue(
+            _rows_issue(
                 "bad_line",
-                int(bad.sum()),
+                bad,
+                f"lines are not {ncols} numeric fields (truncated or garbled)",
+                line_no,
                 "skipped",
-                f"{int(bad.sum())} lines are not {ncols} numeric fields (truncated or garbled)",
-                [int(w) for w in line_no[bad][:20]],
-                "line",
             )
         )
-    lno = line_no[ok]
-    col = {c: j for j, c in enumerate(used)} if not full else {c: c for c in range(ncols)}
-
-    def get(idxs: list[int]) -> np.ndarray:
-        return vals[:, [col[i] for i in idxs]]
-
-    t = get([need["time"]])[:, 0] * cmap.time_scale if "time" in need else None
-    fr = get([need["frame"]])[:, 0] if "frame" in need else None
-    frame_i = None
-    if fr is not None:
-        fine = np.isfinite(fr) & (fr >= 0) & (fr < 2**53)
-        frame_i = np.where(fine, fr, -1).astype(np.int64)
+    table = _Table(vals, {c: j for j, c in enumerate(used)}, line_no[ok])
     if cmap.sensor is None and len(sensor_cols) > 0 and vals.shape[0] > 1:
-        value_cols = [col[i] for d in sensor_cols.values() for v in d.values() for i in v]
-        v = vals[:, value_cols]
-        same = np.all(v[1:] == v[:-1], axis=1)
+        v = table.get([i for d in sensor_cols.values() for v in d.values() for i in v])
+        same = same_as_previous(v)
         if same.any():
-            issues.append(
-                Issue(
-                    "duplicate_rows",
-                    int(same.sum()),
-                    "removed",
-                    f"{int(same.sum())} rows repeat the previous row exactly (except time)",
-                    [int(w) for w in lno[1:][same][:20]],
-                    "line",
-                )
-            )
-    streams: list[RawStream] = []
-
-    def make(sid: int, rows: np.ndarray | slice, d: dict[str, list[int]]) -> RawStream:
-        pos = get(d["position"])[rows]
-        kind = next(k for k in ("quaternion", "euler", "dcm") if k in d)
-        q = orientation_to_quat(kind, get(d[kind])[rows])
-        n = pos.shape[0]
-        err = np.zeros(n, dtype=np.uint8)
-        if "error" in d:
-            e = get(d["error"])[rows][:, 0]
-            err = np.where(np.isfinite(e) & (e >= 0) & (e <= 255), e, 0).astype(np.uint8)
-        fi = None if frame_i is None else frame_i[rows]
-        if fi is not None and (fi < 0).any():
-            pos = pos.copy()
-            pos[fi < 0] = np.nan
-        tt = None if t is None else t[rows]
-        return RawStream(
-            sensor=sid,
-            position=pos,
-            quaternion=q,
-            error_code=err,
-            where=lno[rows],
-            frame=fi,
-            device_ms=(tt * 1000.0) if (tt is not None and cmap.time_is_device) else None,
-            host_time=tt if (tt is not None and not cmap.time_is_device) else None,
-        )
-
-    if cmap.sensor is not None:
-        d = next(iter(sensor_cols.values()))
-        sv = get([need["sensor"]])[:, 0]
-        sgood = np.isfinite(sv) & (sv >= 0) & (sv < 1e6) & (sv == np.round(sv))
-        if (~sgood).any():
-            issues.append(
-                Issue(
-                    "bad_line",
-                    int((~sgood).sum()),
-                    "skipped",
-                    f"{int((~sgood).sum())} rows have no integer sensor number",
-                    [int(w) for w in lno[~sgood][:20]],
-                    "line",
-                )
-            )
-        sid_all = np.where(sgood, sv, -1).astype(np.int64)
-        for sid in np.unique(sid_all[sgood]):
-            streams.append(make(int(sid), np.flatnonzero(sid_all == sid), d))
-    else:
-        for sid, d in sensor_cols.items():
-            streams.append(make(sid, slice(None), d))
+            msg = "rows repeat the previous row exactly (except time)"
+            issues.append(_rows_issue("duplicate_rows", same, msg, table.lines[1:], "removed"))
+    streams = _streams(table, cmap, need, sensor_cols, issues)
     return RawFile(
         path=None if path is None else str(path),
         format=cmap.layout,
@@ -393,3 +374,68 @@ def parse_csv(
         declared_rate_hz=rate,
         first_bad=int(line_no[bad][0]) if bad.any() else None,
     )
+
+
+@dataclass
+class _Table:
+    """The parsed rows: values of the used columns, header index -> value column, line of each row."""
+
+    vals: np.ndarray
+    col: dict[int, int]
+    lines: np.ndarray
+
+    def get(self, idxs: list[int], rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        cols = [self.col[i] for i in idxs]
+        return self.vals[:, cols] if isinstance(rows, slice) else self.vals[np.ix_(rows, cols)]
+
+
+def _streams(
+    table: _Table,
+    cmap: ColumnMap,
+    need: dict[str, int],
+    sensor_cols: dict[int, dict[str, list[int]]],
+    issues: list[Issue],
+) -> list[RawStream]:
+    """One RawStream per sensor (long layout: by the sensor column; wide: by the column map)."""
+    t = table.get([need["time"]])[:, 0] * cmap.time_scale if "time" in need else None
+    frame_i = None
+    if "frame" in need:
+        fr = table.get([need["frame"]])[:, 0]
+        fine = np.isfinite(fr) & (fr >= 0) & (fr < 2**53)
+        frame_i = np.where(fine, fr, -1).astype(np.int64)
+
+    def make(sid: int, rows: np.ndarray | slice, d: dict[str, list[int]]) -> RawStream:
+        pos = table.get(d["position"], rows)
+        kind = next(k for k in ("quaternion", "euler", "dcm") if k in d)
+        q = orientation_to_quat(kind, table.get(d[kind], rows))
+        err = np.zeros(pos.shape[0], dtype=np.uint8)
+        if "error" in d:
+            e = table.get(d["error"], rows)[:, 0]
+            err = np.where(np.isfinite(e) & (e >= 0) & (e <= 255), e, 0).astype(np.uint8)
+        fi = None if frame_i is None else frame_i[rows]
+        if fi is not None and (fi < 0).any():
+            pos = pos.copy()
+            pos[fi < 0] = np.nan
+        tt = None if t is None else t[rows]
+        return RawStream(
+            sensor=sid,
+            position=pos,
+            quaternion=q,
+            error_code=err,
+            where=table.lines[rows],
+            frame=fi,
+            device_ms=(tt * 1000.0) if (tt is not None and cmap.time_is_device) else None,
+            host_time=tt if (tt is not None and not cmap.time_is_device) else None,
+        )
+
+    if cmap.sensor is None:
+        return [make(sid, slice(None), d) for sid, d in sensor_cols.items()]
+    d = next(iter(sensor_cols.values()))
+    sv = table.get([need["sensor"]])[:, 0]
+    sgood = np.isfinite(sv) & (sv >= 0) & (sv < 1e6) & (sv == np.round(sv))
+    if (~sgood).any():
+        issues.append(
+            _rows_issue("bad_line", ~sgood, "rows have no integer sensor number", table.lines, "skipped")
+        )
+    sid_all = np.where(sgood, sv, -1).astype(np.int64)
+    return [make(int(sid), np.flatnonzero(sid_all == sid), d) for sid in np.unique(sid_all[sgood])]

@@ -7,6 +7,9 @@ Parsers (binary, ASCII, CSV) only decode; :mod:`hp6glue.capture.clean` turns a :
 from __future__ import annotations
 
 import io
+import re
+import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,7 +18,18 @@ from numpy.typing import NDArray
 from ..errors import InputError
 from .model import Issue
 
-__all__ = ["UNIT_SCALE", "RawFile", "RawStream", "orientation_to_quat", "parse_numeric_lines", "parse_units"]
+__all__ = [
+    "UNIT_SCALE",
+    "RawFile",
+    "RawStream",
+    "iter_lines",
+    "orientation_to_quat",
+    "parse_numeric_lines",
+    "parse_numeric_text",
+    "parse_units",
+    "row_norm",
+    "same_as_previous",
+]
 
 #: metres per file unit
 UNIT_SCALE = {"in": 0.0254, "cm": 0.01, "mm": 0.001, "m": 1.0}
@@ -88,6 +102,100 @@ class RawFile:
     first_bad: int | None = None  # first bad line / byte, for "not a recording" errors
 
 
+# The line boundaries of str.splitlines (\r\n counts once).
+_LINE_BREAK = re.compile("\r\n|[\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029]")
+_ODD_BREAKS = "\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"
+
+
+def iter_lines(text: str, start: int = 0) -> Iterator[tuple[str, int]]:
+    """The lines of ``text[start:]`` as ``str.splitlines`` gives them, lazily, each with the offset where
+    the next line starts: reading a file's first lines costs nothing for the rest of it."""
+    pos = start
+    for m in _LINE_BREAK.finditer(text, start):
+        yield text[pos : m.start()], m.end()
+        pos = m.end()
+    if pos < len(text):
+        yield text[pos:], len(text)
+
+
+# What a line of plain numbers holds; anything else (quotes, letters, \v \f \x1c-\x1e that str.splitlines
+# breaks lines at and pandas does not) sends a block to the line-wise path.
+_NUMERIC_BYTES = b"0123456789+-.eE \t\n"
+_BLANK_BYTES = frozenset(b" \t\r\n")
+
+
+def parse_numeric_text(
+    text: str,
+    start: int,
+    ncols: int,
+    delimiter: str | None,
+    usecols: list[int] | None = None,
+    *,
+    data: bytes | None = None,
+) -> NDArray[np.float64] | None:
+    """The fast path of :func:`parse_numeric_lines` on the block ``text[start:]``, no list of lines built.
+
+    Returns the values of every line, ``(N, len(usecols))``, only when ``text[start:].splitlines()`` gives
+    N lines (trailing blank ones dropped) of ``ncols`` numeric fields; otherwise None, and the caller
+    parses line by line (which reports each bad line). ``data``: the bytes ``text`` was decoded from, if
+    at hand (an ASCII text is then not encoded again).
+    """
+    if delimiter is None or len(delimiter) != 1 or not delimiter.isascii():
+        return None
+    if text.isascii():  # byte offsets are character offsets
+        buf = data if (data is not None and len(data) == len(text)) else text.encode("ascii")
+    else:
+        body = text[start:]
+        if not body.isascii():
+            return None
+        buf, start = body.encode("ascii"), 0
+    sep = delimiter.encode()
+    allowed = _NUMERIC_BYTES + sep
+    # Only digits, signs, points, exponents, blanks, newlines and the delimiter: no line boundary that
+    # str.splitlines sees and pandas does not (\v, \f, \x1c-\x1e), no quotes or comments; pandas then
+    # gives one row per line.
+    if len(buf.translate(None, allowed)) != len(buf[:start].translate(None, allowed)):
+        stray = buf[start:].translate(None, allowed)
+        if stray.strip(b"\r") or stray.count(b"\r") != buf.count(b"\r\n", start):
+            return None  # only \r\n line ends may remain, which pandas splits as str.splitlines does
+    end = len(buf)
+    while end > start and buf[end - 1] in _BLANK_BYTES:  # trailing blank lines (and blanks) dropped
+        end -= 1
+    first_end = buf.find(b"\n", start, end)
+    last_start = buf.rfind(b"\n", start, end) + 1 or start
+    if (
+        end == start
+        or buf.count(sep, start, first_end if first_end != -1 else end) != ncols - 1
+        or buf.count(sep, last_start, end) != ncols - 1
+    ):
+        return None  # pandas would drop the fields of a first line longer than ncols; last line truncated
+    cols = list(range(ncols)) if usecols is None else list(usecols)
+    # A line of more fields is a pandas error; one of fewer leaves an empty field, which makes its column
+    # text (na_filter off): every column numeric means every line had ncols fields.
+    fast = _parse_fast(memoryview(buf)[start:end], ncols, delimiter, cols, every_column_numeric=True)
+    if fast is None or not fast[1].all():
+        return None  # blank lines inside, not numbers: the line-wise path tells which
+    return fast[0]
+
+
+def row_norm(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Euclidean norm of each row of ``a`` (N, k), summed column by column in order, as np.linalg.norm
+    sums a short row, but without numpy's slow reduction along a short contiguous axis."""
+    total = a[:, 0] * a[:, 0]
+    for j in range(1, a.shape[1]):
+        total += a[:, j] * a[:, j]
+    return np.sqrt(total)
+
+
+def same_as_previous(a: NDArray) -> NDArray[np.bool_]:
+    """(N-1,) bool: row i+1 of ``a`` (N, k) equals row i in every column (== semantics: NaN never equal)."""
+    eq = a[1:] == a[:-1]
+    same = eq[:, 0].copy()
+    for j in range(1, a.shape[1]):
+        same &= eq[:, j]
+    return same
+
+
 def orientation_to_quat(kind: str, values: NDArray[np.float64]) -> NDArray[np.float64]:
     """Convert orientations to quaternions ``(w, x, y, z)``; unreadable rows become NaN.
 
@@ -101,16 +209,18 @@ def orientation_to_quat(kind: str, values: NDArray[np.float64]) -> NDArray[np.fl
     from .. import frames
 
     n = values.shape[0]
-    out = np.full((n, 4), np.nan)
     ok = np.isfinite(values).all(axis=1)
+    every = bool(ok.all())  # the usual case: no row to mask out, no copies
     if kind == "quaternion":
-        q = values
-        norm = np.linalg.norm(np.where(ok[:, None], q, 0.0), axis=1)
-        out[ok] = q[ok]
-        out[~ok | (norm == 0)] = np.nan
+        q = values if every else np.where(ok[:, None], values, 0.0)
+        out = np.array(q, dtype=np.float64, order="C")
+        out[~ok | ((q * q).sum(axis=1) == 0)] = np.nan  # |q| = 0 (the sum np.linalg.norm takes)
         return out
+    out = np.full((n, 4), np.nan)
     if kind == "euler":
         ok &= (np.abs(values) <= 360.0).all(axis=1)
+        if n and ok.all():
+            return frames.matrix_to_quat(frames.polhemus_to_matrix(values))
         if ok.any():
             out[ok] = frames.matrix_to_quat(frames.polhemus_to_matrix(values[ok]))
         return out
@@ -161,18 +271,20 @@ def parse_numeric_lines(
     vals = np.full((n, width), np.nan)
     ok = np.zeros(n, dtype=bool)
     text = "\n".join(lines)
+    data = _utf8(text)
     # Every line has ncols fields if the delimiters add up, the first line has ncols and pandas (which then
     # rejects any line with more) reads them all; otherwise count the fields of each line and parse only
     # the right ones.
     fast = None
     if (
-        delimiter is not None
+        data is not None
+        and delimiter is not None
         and len(delimiter) == 1
         and lines[0].count(delimiter) == ncols - 1
         and text.count(delimiter) == n * (ncols - 1)
     ):
         right = np.arange(n)
-        fast = _parse_fast(text, ncols, delimiter, cols)
+        fast = _parse_fast(data, ncols, delimiter, cols)
         if fast is not None and len(fast[0]) != n:
             fast = None
     if fast is None:
@@ -181,7 +293,7 @@ def parse_numeric_lines(
             split = (lambda x: x.split(delimiter)) if delimiter is not None else str.split
             counted = np.fromiter((len(split(x)) for x in lines), dtype=np.int64, count=n)
         right = np.flatnonzero(counted == ncols)
-        sub = "\n".join([lines[i] for i in right]) if len(right) < n else text
+        sub = _utf8("\n".join([lines[i] for i in right])) if len(right) < n else data
         fast = _parse_fast(sub, ncols, delimiter, cols) if len(right) else None
     if fast is not None and len(fast[0]) == len(right):
         got, good = fast
@@ -232,37 +344,58 @@ def _field_counts(lines: list[str], delimiter: str | None) -> NDArray[np.int64] 
     return np.diff(before, prepend=0) + extra
 
 
+def _utf8(text: str) -> bytes | None:
+    try:
+        return text.encode("utf-8")
+    except UnicodeEncodeError:  # lone surrogates: those lines go the slow way
+        return None
+
+
 def _parse_fast(
-    text: str, ncols: int, delimiter: str | None, cols: list[int]
+    data: bytes | memoryview | None,
+    ncols: int,
+    delimiter: str | None,
+    cols: list[int],
+    every_column_numeric: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]] | None:
-    """pandas' C parser on lines (joined by newlines) of ``ncols`` fields: values (N, len(cols)) and which
-    rows it read as numbers (the others, NaN included, are for the slow path); None if it failed as a whole."""
+    """pandas' C parser on UTF-8 lines (joined by newlines) of ``ncols`` fields: values (N, len(cols)) and
+    which rows it read as numbers (the others, NaN included, are for the slow path); None if it failed as a
+    whole, or (``every_column_numeric``) if a column other than ``cols`` is not numbers."""
     import csv
 
     import pandas as pd
 
-    try:
-        data = text.encode("utf-8")
-    except UnicodeEncodeError:
+    if data is None:
         return None
     try:
-        df = pd.read_csv(
-            io.BytesIO(data),
-            sep=delimiter if delimiter is not None else r"\s+",
-            header=None,
-            names=list(range(ncols)),
-            index_col=False,  # never take a first field as the index (all columns: usecols hides extra ones)
-            engine="c",
-            na_filter=False,  # an empty or "NA" field is not a number (as for float())
-            quoting=csv.QUOTE_NONE,
-            skip_blank_lines=False,
-            comment=None,
-            low_memory=False,
-        )
+        with warnings.catch_warnings():
+            # with low_memory, a column of numbers in one block and of text in another is left to the
+            # checks below
+            warnings.simplefilter("ignore", pd.errors.DtypeWarning)
+            df = pd.read_csv(
+                io.BytesIO(data),
+                sep=delimiter if delimiter is not None else r"\s+",
+                header=None,
+                names=list(range(ncols)),
+                index_col=False,  # never take a first field as the index (usecols would hide extra ones)
+                engine="c",
+                na_filter=False,  # an empty or "NA" field is not a number (as for float())
+                quoting=csv.QUOTE_NONE,
+                skip_blank_lines=False,
+                comment=None,
+                # in blocks, and every field as a float (faster), when every column must be numbers
+                low_memory=every_column_numeric,
+                dtype=np.float64 if every_column_numeric else None,
+            )
     except (ValueError, IndexError, pd.errors.ParserError):
         return None
+    if every_column_numeric:  # one float block: no column by column
+        vals = df.to_numpy(dtype=np.float64, copy=False)
+        out = vals if cols == list(range(ncols)) else vals[:, cols]
+        nan = np.isnan(out)
+        return out, (~nan.any(axis=1) if nan.any() else np.ones(len(out), dtype=bool))
     n = len(df)
-    out = np.empty((n, len(cols)))
+    out = np.empty((n, len(cols)), order="F")
     good = np.ones(n, dtype=bool)
     for j, c in enumerate(cols):
         col = df[c]

@@ -14,7 +14,7 @@ from .binary import PREAMBLES, looks_binary, parse_binary
 from .clean import ReadOptions, clean_file
 from .csvfmt import parse_csv
 from .model import Demonstration, Issue
-from .raw import RawFile, parse_units
+from .raw import RawFile, iter_lines, parse_units
 from .recording import ENDINGS, HEADER_SIZE, split_recording
 
 __all__ = ["decode", "read_bytes", "read_recording"]
@@ -56,7 +56,7 @@ def decode(data: bytes, opts: ReadOptions, path: str | None = None) -> RawFile:
         return parse_binary(data, path=path, output_list=opts.output_list, device=opts.device)
     text = data.decode("utf-8", errors="replace")
     if fmt is None:
-        first = next((ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), "")
+        first = next((ln for ln, _ in iter_lines(text) if ln.strip() and not ln.lstrip().startswith("#")), "")
         tok = first.split(None, 1)[0] if first.split() else ""
         fmt = "ascii" if (tok[:2].isdigit() and "," not in first) else "csv"
     if fmt == "ascii":
@@ -71,7 +71,7 @@ def decode(data: bytes, opts: ReadOptions, path: str | None = None) -> RawFile:
             first_line=skip + 1,
             device=opts.device or "LIBERTY",
         )
-    return parse_csv(text, path=path, column_map=opts.column_map, device=opts.device or "unknown")
+    return parse_csv(text, path=path, column_map=opts.column_map, device=opts.device or "unknown", data=data)
 
 
 def _from_header(header: dict[str, Any], opts: ReadOptions, path: str | None) -> ReadOptions:
