@@ -20,7 +20,7 @@ the argument and the offending index.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,6 +60,12 @@ Array = NDArray[np.float64]
 
 def _out(result: Array, single: bool) -> Array:
     return result[0] if single else result
+
+
+def _apply(core: Callable[[Array, str], Array], x: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
+    """``core`` (a batched C++ conversion) on ``x``, one item or a batch of ``shape`` items."""
+    a, single = _batch(x, shape, name)
+    return _out(core(a, name), single)
 
 
 # ---- Euler sets ---------------------------------------------------------------------------------
@@ -133,38 +139,32 @@ def motoman_pose(xyz_m: ArrayLike, rxyz_deg: ArrayLike) -> Array:
 
 def quat_to_matrix(q: ArrayLike) -> Array:
     """Quaternions ``(w, x, y, z)`` (normalised first) to matrices: (4,) -> (3, 3), (N, 4) -> (N, 3, 3)."""
-    a, single = _batch(q, (4,), "q")
-    return _out(_core.quat_to_matrix(a, "q"), single)
+    return _apply(_core.quat_to_matrix, q, (4,), "q")
 
 
 def matrix_to_quat(R: ArrayLike) -> Array:
     """Rotation matrices to unit quaternions ``(w, x, y, z)`` with ``w >= 0``: (N, 3, 3) -> (N, 4)."""
-    m, single = _batch(R, (3, 3), "R")
-    return _out(_core.matrix_to_quat(m, "R"), single)
+    return _apply(_core.matrix_to_quat, R, (3, 3), "R")
 
 
 def rotvec_to_matrix(rotvec: ArrayLike) -> Array:
     """Rotation vectors (axis * angle, rad) to matrices: (N, 3) -> (N, 3, 3)."""
-    a, single = _batch(rotvec, (3,), "rotvec")
-    return _out(_core.rotvec_to_matrix(a, "rotvec"), single)
+    return _apply(_core.rotvec_to_matrix, rotvec, (3,), "rotvec")
 
 
 def matrix_to_rotvec(R: ArrayLike) -> Array:
     """Rotation matrices to rotation vectors (rad, angle in [0, pi]): (N, 3, 3) -> (N, 3)."""
-    m, single = _batch(R, (3, 3), "R")
-    return _out(_core.matrix_to_rotvec(m, "R"), single)
+    return _apply(_core.matrix_to_rotvec, R, (3, 3), "R")
 
 
 def quat_to_rotvec(q: ArrayLike) -> Array:
     """Quaternions ``(w, x, y, z)`` to rotation vectors (rad): (N, 4) -> (N, 3)."""
-    a, single = _batch(q, (4,), "q")
-    return _out(_core.quat_to_rotvec(a, "q"), single)
+    return _apply(_core.quat_to_rotvec, q, (4,), "q")
 
 
 def rotvec_to_quat(rotvec: ArrayLike) -> Array:
     """Rotation vectors (rad) to quaternions ``(w, x, y, z)``, ``w >= 0``: (N, 3) -> (N, 4)."""
-    a, single = _batch(rotvec, (3,), "rotvec")
-    return _out(_core.rotvec_to_quat(a, "rotvec"), single)
+    return _apply(_core.rotvec_to_quat, rotvec, (3,), "rotvec")
 
 
 def quat_canonical(q: ArrayLike) -> Array:

@@ -7,32 +7,19 @@ The demonstration simulator is :mod:`hp6glue.capture.simulate`.
 
 from __future__ import annotations
 
+from . import model as _model
 from .clean import NOMINAL_RATES_HZ, ReadOptions, infer_units
 from .csvfmt import ColumnMap, SensorColumns
-from .model import (
-    FLAG_DEVICE_ERROR,
-    FLAG_FLIP_REPAIRED,
-    FLAG_GAP_BEFORE,
-    FLAG_NAMES,
-    FLAG_OUT_OF_MAP,
-    Demonstration,
-    Issue,
-)
+from .model import *  # noqa: F403  (the sample flags, Demonstration, Issue: model.__all__)
 from .reader import read_bytes, read_recording
 
 __all__ = [
-    "FLAG_DEVICE_ERROR",
-    "FLAG_FLIP_REPAIRED",
-    "FLAG_GAP_BEFORE",
-    "FLAG_NAMES",
-    "FLAG_OUT_OF_MAP",
     "NOMINAL_RATES_HZ",
     "ColumnMap",
-    "Demonstration",
-    "Issue",
     "ReadOptions",
     "SensorColumns",
     "infer_units",
     "read_bytes",
     "read_recording",
 ]
+__all__ += _model.__all__

@@ -56,6 +56,83 @@ def _plausible(vals: np.ndarray, output_list: Sequence[int]) -> float:
     return float(np.mean([c.mean() for c in checks])) if checks else 0.0
 
 
+def _records(text: str, first_line: int, path) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """The non-blank lines split into station token and values: (line numbers, station or -1, error byte,
+    value text of each)."""
+    idx, heads, tails = [], [], []
+    for i, line in enumerate(text.splitlines()):
+        parts = line.split(None, 1)
+        if not parts:
+            continue
+        idx.append(i)
+        heads.append(parts[0])
+        tails.append(parts[1] if len(parts) > 1 else "")
+    if not idx:
+        raise InputError("empty file: not a recording", path=path, line=first_line)
+    line_no = np.asarray(idx, dtype=np.int64) + first_line
+    station = np.full(len(idx), -1, dtype=np.int64)
+    code = np.zeros(len(idx), dtype=np.uint8)
+    for j, h in enumerate(heads):
+        if len(h) >= 2 and h[:2].isdigit() and len(h) <= 3 and h.isascii():
+            station[j] = int(h[:2])
+            if len(h) == 3 and h[2] not in "CP":
+                code[j] = ord(h[2])
+    return line_no, station, code, tails
+
+
+def _guess_output_list(vals: np.ndarray, width: int, path, line: int) -> tuple[int, ...]:
+    """The common output list of ``width`` values whose first records look most like tracker data."""
+    best, best_score = None, 0.0
+    for ol in COMMON_OUTPUT_LISTS:
+        if format_ascii_item_count(ol) != width:
+            continue
+        sc = _plausible(vals[:64], ol)
+        if sc > best_score + 1e-9:
+            best, best_score = ol, sc
+    if best is None or best_score < 0.9:
+        raise InputError(
+            f"cannot tell the output list of {width}-value ASCII records; pass output_list=",
+            path=path,
+            line=line,
+            field="output_list",
+        )
+    return tuple(best)
+
+
+def _streams(
+    vals: np.ndarray, ol: Sequence[int], station: np.ndarray, code: np.ndarray, line_no: np.ndarray
+) -> list[RawStream]:
+    """One RawStream per station from the good records' values."""
+    cols = _columns(ol)
+    n = vals.shape[0]
+    pc = cols.get(2, cols.get(3))
+    pos = vals[:, pc] if pc is not None else np.full((n, 3), np.nan)
+    if 7 in cols:
+        q = orientation_to_quat("quaternion", vals[:, cols[7]])
+    elif 4 in cols or 5 in cols:
+        q = orientation_to_quat("euler", vals[:, cols.get(4, cols.get(5))])
+    elif 6 in cols:
+        q = orientation_to_quat("dcm", vals[:, cols[6]])
+    else:
+        q = np.full((n, 4), np.nan)
+    ms = vals[:, cols[8]][:, 0] if 8 in cols else None
+    fr = vals[:, cols[9]][:, 0] if 9 in cols else None
+    streams = []
+    for s in np.unique(station):
+        m = station == s
+        frame = None
+        if fr is not None:
+            f = fr[m]
+            frame = np.where(np.isfinite(f) & (f >= 0) & (f < 2**53), f, -1).astype(np.int64)
+        streams.append(
+            RawStream(int(s), pos[m], q[m], code[m], line_no[m], frame, None if ms is None else ms[m])
+        )
+    for st in streams:
+        if st.frame is not None and (st.frame < 0).any():
+            st.position[st.frame < 0] = np.nan
+    return streams
+
+
 def parse_ascii(
     text: str,
     *,
@@ -76,33 +153,14 @@ def parse_ascii(
     first_line : int
         Line number of the first line of ``text`` in the file.
     """
-    raw_lines = text.splitlines()
-    idx, heads, tails = [], [], []
-    for i, line in enumerate(raw_lines):
-        parts = line.split(None, 1)
-        if not parts:
-            continue
-        idx.append(i)
-        heads.append(parts[0])
-        tails.append(parts[1] if len(parts) > 1 else "")
-    if not idx:
-        raise InputError("empty file: not a recording", path=path, line=first_line)
-    line_no = np.asarray(idx, dtype=np.int64) + first_line
-    station = np.full(len(idx), -1, dtype=np.int64)
-    code = np.zeros(len(idx), dtype=np.uint8)
-    for j, h in enumerate(heads):
-        if len(h) >= 2 and h[:2].isdigit() and len(h) <= 3 and h.isascii():
-            station[j] = int(h[:2])
-            if len(h) == 3 and h[2] not in "CP":
-                code[j] = ord(h[2])
+    line_no, station, code, tails = _records(text, first_line, path)
     ntok = np.fromiter((len(t.split()) for t in tails), dtype=np.int64, count=len(tails))
     good_head = (station >= 1) & (station <= 16)
     if not good_head.any():
         raise InputError(
             "no LIBERTY ASCII record (station number first): not a recording", path=path, line=int(line_no[0])
         )
-    counts = np.bincount(ntok[good_head])
-    width = int(np.argmax(counts))
+    width = int(np.argmax(np.bincount(ntok[good_head])))
     if output_list is not None:
         ol = tuple(int(c) for c in output_list)
         if any(c not in ASCII_TOKENS for c in ol):
@@ -115,76 +173,27 @@ def parse_ascii(
         )
     sel = np.flatnonzero(cand)
     vals, ok = parse_numeric_lines([tails[j] for j in sel], width, None)
-    good = np.zeros(len(idx), dtype=bool)
+    good = np.zeros(len(line_no), dtype=bool)
     good[sel[ok]] = True
     issues: list[Issue] = []
     bad = ~good
-    if good.sum() < 0.5 * len(idx):
+    if good.sum() < 0.5 * len(line_no):
         first_bad = int(line_no[np.flatnonzero(bad)[0]])
         raise InputError(
             "not a LIBERTY ASCII recording (most lines are not records)", path=path, line=first_bad
         )
     if bad.any():
-        issues.append(
-            Issue(
-                "bad_line",
-                int(bad.sum()),
-                "skipped",
-                f"{int(bad.sum())} lines are not {width}-value records (truncated or garbled)",
-                [int(w) for w in line_no[bad][:20]],
-                "line",
-            )
-        )
+        n_bad = int(bad.sum())
+        msg = f"{n_bad} lines are not {width}-value records (truncated or garbled)"
+        issues.append(Issue("bad_line", n_bad, "skipped", msg, [int(w) for w in line_no[bad][:20]], "line"))
     if output_list is None:
-        best, best_score = None, 0.0
-        for ol in COMMON_OUTPUT_LISTS:
-            if format_ascii_item_count(ol) != width:
-                continue
-            sc = _plausible(vals[:64], ol)
-            if sc > best_score + 1e-9:
-                best, best_score = ol, sc
-        if best is None or best_score < 0.9:
-            raise InputError(
-                f"cannot tell the output list of {width}-value ASCII records; pass output_list=",
-                path=path,
-                line=int(line_no[good][0]),
-                field="output_list",
-            )
-        ol = best
-    cols = _columns(ol)
-    n = vals.shape[0]
-    pc = cols.get(2, cols.get(3))
-    pos = vals[:, pc] if pc is not None else np.full((n, 3), np.nan)
-    if 7 in cols:
-        q = orientation_to_quat("quaternion", vals[:, cols[7]])
-    elif 4 in cols or 5 in cols:
-        q = orientation_to_quat("euler", vals[:, cols.get(4, cols.get(5))])
-    elif 6 in cols:
-        q = orientation_to_quat("dcm", vals[:, cols[6]])
-    else:
-        q = np.full((n, 4), np.nan)
-    ms = vals[:, cols[8]][:, 0] if 8 in cols else None
-    fr = vals[:, cols[9]][:, 0] if 9 in cols else None
-    st, cd, ln = station[good], code[good], line_no[good]
-    streams = []
-    for s in np.unique(st):
-        m = st == s
-        frame = None
-        if fr is not None:
-            f = fr[m]
-            f = np.where(np.isfinite(f) & (f >= 0) & (f < 2**53), f, -1).astype(np.int64)
-            frame = f
-        streams.append(RawStream(int(s), pos[m], q[m], cd[m], ln[m], frame, None if ms is None else ms[m]))
-    for s in streams:
-        if s.frame is not None and (s.frame < 0).any():
-            badf = s.frame < 0
-            s.position[badf] = np.nan
+        ol = _guess_output_list(vals, width, path, int(line_no[good][0]))
     return RawFile(
         path=None if path is None else str(path),
         format="liberty-ascii",
         device=device,
         where_unit="line",
-        streams=streams,
+        streams=_streams(vals, ol, station[good], code[good], line_no[good]),
         issues=issues,
         first_bad=int(line_no[bad][0]) if bad.any() else None,
     )

@@ -165,27 +165,33 @@ def _score_impl(rec: np.ndarray) -> float:
     return float(np.mean([c.mean() for c in checks]))
 
 
-def _walk(b: np.ndarray) -> tuple[list[tuple[int, int, int]], list[tuple[int, int]], int | None]:
-    """Find records: runs (start, count, record size), skipped byte ranges (start, length), truncated tail."""
+def _single_run(b: np.ndarray) -> int | None:
+    """The record size when the whole file is one run of equal records (a clean recording), else None."""
     n = b.size
-    if n < 8:
-        return [], ([(0, n)] if n else []), None
-    # fast path: the whole file is one run of equal records (a clean recording)
-    if tuple(b[:2].tolist()) in _PRE_PAIRS:
-        size = 8 + (int(b[6]) | (int(b[7]) << 8))
-        if 8 < size <= 8 + _MAX_PAYLOAD and n % size == 0:
-            hdr = b.reshape(-1, size)[:, :8]
-            st = hdr[:, 2]
-            c = hdr[:, 3] | 32
-            if (
-                (hdr[:, 0] == b[0]).all()
-                and (hdr[:, 1] == b[1]).all()
-                and (hdr[:, 6] == b[6]).all()
-                and (hdr[:, 7] == b[7]).all()
-                and ((st >= 1) & (st <= 16)).all()
-                and ((c >= 97) & (c <= 122)).all()
-            ):
-                return [(0, n // size, size)], [], None
+    if tuple(b[:2].tolist()) not in _PRE_PAIRS:
+        return None
+    size = 8 + (int(b[6]) | (int(b[7]) << 8))
+    if not (8 < size <= 8 + _MAX_PAYLOAD and n % size == 0):
+        return None
+    hdr = b.reshape(-1, size)[:, :8]
+    st = hdr[:, 2]
+    c = hdr[:, 3] | 32
+    if (
+        (hdr[:, 0] == b[0]).all()
+        and (hdr[:, 1] == b[1]).all()
+        and (hdr[:, 6] == b[6]).all()
+        and (hdr[:, 7] == b[7]).all()
+        and ((st >= 1) & (st <= 16)).all()
+        and ((c >= 97) & (c <= 122)).all()
+    ):
+        return size
+    return None
+
+
+def _headers(b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Offsets that start a plausible record header (sorted), and per byte offset (n + 1): whether one
+    starts there, its payload length and its preamble."""
+    n = b.size
     lo, hi = b[:-1], b[1:]
     hit = np.zeros(n - 1, dtype=bool)
     for first, second in _PRE_PAIRS:
@@ -204,6 +210,18 @@ def _walk(b: np.ndarray) -> tuple[list[tuple[int, int, int]], list[tuple[int, in
     length[cand] = ln
     pre = np.zeros(n + 1, dtype=np.uint16)
     pre[cand] = two[cand]
+    return cand, valid, length, pre
+
+
+def _walk(b: np.ndarray) -> tuple[list[tuple[int, int, int]], list[tuple[int, int]], int | None]:
+    """Find records: runs (start, count, record size), skipped byte ranges (start, length), truncated tail."""
+    n = b.size
+    if n < 8:
+        return [], ([(0, n)] if n else []), None
+    size = _single_run(b)
+    if size is not None:
+        return [(0, n // size, size)], [], None
+    cand, valid, length, pre = _headers(b)
     runs: list[tuple[int, int, int]] = []
     skipped: list[tuple[int, int]] = []
     truncated: int | None = None
@@ -254,61 +272,11 @@ def _walk(b: np.ndarray) -> tuple[list[tuple[int, int, int]], list[tuple[int, in
     return runs, skipped, truncated
 
 
-def parse_binary(
-    data: bytes,
-    *,
-    path=None,
-    output_list: Sequence[int] | None = None,
-    device: str | None = None,
-    trigger_item: int | None = None,
-) -> RawFile:
-    """Decode a binary LIBERTY-family stream.
-
-    Parameters
-    ----------
-    data : bytes
-        The file content.
-    path : path-like, optional
-        For messages.
-    output_list : sequence of int, optional
-        The item codes of the ``O`` command in force; inferred per record length when omitted.
-    device : str, optional
-        Overrides the device named by the preamble.
-    trigger_item : int, optional
-        The output item wired to the gun's trigger (a recording's header says; e.g. 10, the stylus flag):
-        read into ``RawStream.trigger``.
-
-    Returns
-    -------
-    RawFile
-        Streams per station; locations are byte offsets.
-    """
-    b = np.frombuffer(data, dtype=np.uint8)
-    runs, skipped, truncated = _walk(b)
-    issues: list[Issue] = []
-    if not runs:
-        raise InputError(
-            "no LIBERTY/PATRIOT/LATUS binary record found: not a recording", path=path, line=None
-        )
-    first = runs[0][0]
-    dev = device or PREAMBLES.get(bytes(b[first : first + 2]), "unknown")
-    if skipped:
-        tot = sum(s[1] for s in skipped)
-        issues.append(
-            Issue(
-                "garbage_bytes",
-                tot,
-                "skipped",
-                f"{tot} bytes in {len(skipped)} places were not records (resynchronised on the preamble)",
-                [s[0] for s in skipped[:20]],
-                "byte",
-            )
-        )
-    if truncated is not None:
-        issues.append(
-            Issue("truncated_record", 1, "skipped", "the last record is truncated", [truncated], "byte")
-        )
-
+def _output_lists(
+    data: bytes, runs: list[tuple[int, int, int]], output_list: Sequence[int] | None, path
+) -> dict[int, tuple[int, ...] | None]:
+    """The output list of each payload size (None: not understood, its records are garbage). The dominant
+    size must be understood; the given ``output_list`` must match it."""
     # group runs by record size; the dominant size must be understood, odd sizes that are not are garbage
     by_size: dict[int, int] = {}
     for _, count, size in runs:
@@ -350,6 +318,25 @@ def parse_binary(
                 )
             best = None
         lists[L] = best
+    return lists
+
+
+def _garbage(places: list[tuple[int, int]], what: str) -> Issue:
+    """A ``garbage_bytes`` issue for byte ranges (start, length)."""
+    tot = sum(p[1] for p in places)
+    return Issue(
+        "garbage_bytes", tot, "skipped", f"{tot} bytes in {len(places)} places {what}",
+        [p[0] for p in places[:20]], "byte",
+    )  # fmt: skip
+
+
+def _decode_runs(
+    data: bytes,
+    runs: list[tuple[int, int, int]],
+    lists: dict[int, tuple[int, ...] | None],
+    issues: list[Issue],
+) -> list[tuple[np.ndarray, np.ndarray, tuple[int, ...]]]:
+    """Each run of understood records as (records, byte offsets, output list); the others are reported."""
     decoded: list[tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = []
     odd: list[tuple[int, int]] = []
     for start, count, size in runs:
@@ -361,17 +348,57 @@ def parse_binary(
         offs = start + np.arange(count, dtype=np.int64) * size
         decoded.append((rec, offs, ol))
     if odd:
-        tot = sum(o[1] for o in odd)
-        issues.append(
-            Issue(
-                "garbage_bytes",
-                tot,
-                "skipped",
-                f"{tot} bytes in {len(odd)} places looked like records of an unknown size (skipped)",
-                [o[0] for o in odd[:20]],
-                "byte",
-            )
+        issues.append(_garbage(odd, "looked like records of an unknown size (skipped)"))
+    return decoded
+
+
+def parse_binary(
+    data: bytes,
+    *,
+    path=None,
+    output_list: Sequence[int] | None = None,
+    device: str | None = None,
+    trigger_item: int | None = None,
+) -> RawFile:
+    """Decode a binary LIBERTY-family stream.
+
+    Parameters
+    ----------
+    data : bytes
+        The file content.
+    path : path-like, optional
+        For messages.
+    output_list : sequence of int, optional
+        The item codes of the ``O`` command in force; inferred per record length when omitted.
+    device : str, optional
+        Overrides the device named by the preamble.
+    trigger_item : int, optional
+        The output item wired to the gun's trigger (a recording's header says; e.g. 10, the stylus flag):
+        read into ``RawStream.trigger``.
+
+    Returns
+    -------
+    RawFile
+        Streams per station; locations are byte offsets.
+    """
+    b = np.frombuffer(data, dtype=np.uint8)
+    runs, skipped, truncated = _walk(b)
+    issues: list[Issue] = []
+    if not runs:
+        raise InputError(
+            "no LIBERTY/PATRIOT/LATUS binary record found: not a recording", path=path, line=None
         )
+    first = runs[0][0]
+    dev = device or PREAMBLES.get(bytes(b[first : first + 2]), "unknown")
+    if skipped:
+        issues.append(_garbage(skipped, "were not records (resynchronised on the preamble)"))
+    if truncated is not None:
+        issues.append(
+            Issue("truncated_record", 1, "skipped", "the last record is truncated", [truncated], "byte")
+        )
+
+    lists = _output_lists(data, runs, output_list, path)
+    decoded = _decode_runs(data, runs, lists, issues)
     if not decoded:
         raise InputError("no complete binary record found: not a recording", path=path)
 
@@ -380,46 +407,43 @@ def parse_binary(
         return _columns(decoded, issues, path, dev, trigger_item)
 
 
-def _columns(decoded, issues: list[Issue], path, dev: str, trigger_item: int | None = None) -> RawFile:
-    cols: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("station", "err", "pos", "q", "ms", "frame", "where", "bad", "trig")
+def _record_columns(rec: np.ndarray, offs: np.ndarray, trig_name: str | None) -> dict[str, np.ndarray]:
+    """One run's records as columns: station, err, pos, q, ms (NaN if none), frame (-1 if none), where,
+    bad (broken end-of-record bytes), trig."""
+    names = rec.dtype.names
+    k = rec.shape[0]
+    pos_name = "position" if "position" in names else "position_ext" if "position_ext" in names else None
+    pos = rec[pos_name].astype(np.float64) if pos_name else np.full((k, 3), np.nan)
+    if "quaternion" in names:
+        q = orientation_to_quat("quaternion", rec["quaternion"].astype(np.float64))
+    elif "euler" in names or "euler_ext" in names:
+        q = orientation_to_quat("euler", rec["euler" if "euler" in names else "euler_ext"].astype(np.float64))
+    elif "dcm" in names:
+        q = orientation_to_quat("dcm", rec["dcm"].astype(np.float64))
+    else:
+        q = np.full((k, 4), np.nan)
+    bad = np.zeros(k, dtype=bool)
+    if "crlf" in names:
+        bad |= ~np.all(rec["crlf"] == np.array([13, 10], dtype=np.uint8), axis=1)
+    if "space" in names:
+        bad |= rec["space"] != 32
+    return {
+        "station": rec["station"].astype(np.int64),
+        "err": rec["err"].astype(np.uint8),
+        "pos": pos,
+        "q": q,
+        "ms": rec["timestamp_ms"].astype(np.float64) if "timestamp_ms" in names else np.full(k, np.nan),
+        "frame": rec["frame"].astype(np.int64) if "frame" in names else np.full(k, -1, dtype=np.int64),
+        "where": offs,
+        "bad": bad,
+        "trig": rec[trig_name].reshape(k, -1)[:, 0] != 0 if trig_name in names else np.zeros(k, dtype=bool),
     }
+
+
+def _columns(decoded, issues: list[Issue], path, dev: str, trigger_item: int | None = None) -> RawFile:
     trig_name = ITEMS[trigger_item][0] if trigger_item is not None else None
-    for rec, offs, _ol in decoded:
-        names = rec.dtype.names
-        k = rec.shape[0]
-        pos_name = "position" if "position" in names else "position_ext" if "position_ext" in names else None
-        pos = rec[pos_name].astype(np.float64) if pos_name else np.full((k, 3), np.nan)
-        if "quaternion" in names:
-            q = orientation_to_quat("quaternion", rec["quaternion"].astype(np.float64))
-        elif "euler" in names or "euler_ext" in names:
-            q = orientation_to_quat(
-                "euler", rec["euler" if "euler" in names else "euler_ext"].astype(np.float64)
-            )
-        elif "dcm" in names:
-            q = orientation_to_quat("dcm", rec["dcm"].astype(np.float64))
-        else:
-            q = np.full((k, 4), np.nan)
-        bad = np.zeros(k, dtype=bool)
-        if "crlf" in names:
-            bad |= ~np.all(rec["crlf"] == np.array([13, 10], dtype=np.uint8), axis=1)
-        if "space" in names:
-            bad |= rec["space"] != 32
-        cols["station"].append(rec["station"].astype(np.int64))
-        cols["err"].append(rec["err"].astype(np.uint8))
-        cols["pos"].append(pos)
-        cols["q"].append(q)
-        cols["ms"].append(
-            rec["timestamp_ms"].astype(np.float64) if "timestamp_ms" in names else np.full(k, np.nan)
-        )
-        cols["frame"].append(
-            rec["frame"].astype(np.int64) if "frame" in names else np.full(k, -1, dtype=np.int64)
-        )
-        cols["where"].append(offs)
-        cols["bad"].append(bad)
-        cols["trig"].append(
-            rec[trig_name].reshape(k, -1)[:, 0] != 0 if trig_name in names else np.zeros(k, dtype=bool)
-        )
+    parts = [_record_columns(rec, offs, trig_name) for rec, offs, _ol in decoded]
+    cols = {key: [p[key] for p in parts] for key in parts[0]}
     station = np.concatenate(cols["station"])
     err = np.concatenate(cols["err"])
     pos = np.concatenate(cols["pos"])

@@ -112,121 +112,167 @@ def record(
 
     ``stations``: already configured (``client.configure()`` was called); otherwise it is called here.
     """
-    link, s = client.link, client.settings
     if stations is None:
         stations = client.configure()
-    check_bandwidth(link, client, len(client.active))
+    check_bandwidth(client.link, client, len(client.active))
     f = RecordingFile(out_path, _header(client, stations, header_extra))
-    stream = RecordStream(s.record_size, tuple(client.active), preamble=client.preamble)
-    per_station: Counter[int] = Counter()
-    state = {"records": 0, "ending": "running", "error": None}
-    first = stations[0]
-    size = s.record_size
-    keep = set(stations)
-
-    def take(data: bytes, now: float) -> None:
-        recs = stream.feed(data)
-        if not recs:
-            return
-        if keep != set(client.active):
-            recs = b"".join(recs[i : i + size] for i in range(0, len(recs), size) if recs[i + 2] in keep)
-        for i in range(2, len(recs), size):
-            per_station[recs[i]] += 1
-        state["records"] += len(recs) // size
-        f.append(recs)
-        if checks is not None:
-            for a in checks.update(recs, now):
-                if on_alert:
-                    on_alert(a)
-        if on_records is not None:
-            on_records(recs, now)
-
-    t0 = last_sync = last_data = last_take = clock()
-    pend = bytearray()  # bytes read, not yet taken: the checks and the disk get ~20 batches a second
-
-    def flush(now: float) -> None:
-        if pend:
-            data = bytes(pend)
-            pend.clear()
-            take(data, now)
-
+    run = _Run(client, f, stations, checks, on_alert, on_records, clock)
     try:
         try:
             client.start()
-            while True:
-                data = link.read(0.05)
-                now = clock()
-                if data:
-                    last_data = now
-                    pend += data
-                if pend and (now - last_take >= batch_s or len(pend) >= 65536):
-                    flush(now)
-                    last_take = now
-                elif not data and checks is not None:
-                    for a in checks.tick(now):
-                        if on_alert:
-                            on_alert(a)
-                if now - last_data > silent_s:
-                    state["ending"] = "device_silent"
-                    break
-                if stream.unexpected and not state["records"] and now - t0 > 1.0:
-                    state["ending"] = "refused"
-                    state["error"] = (
-                        f"{stream.unexpected} records of another layout than {s.output_command()}"
-                    )
-                    break
-                if now - last_sync >= sync_interval_s:
-                    f.sync()
-                    last_sync = now
-                if duration_s is not None and per_station[first] >= duration_s * s.rate_hz:
-                    state["ending"] = "duration"
-                    break
-                if stop is not None and stop():
-                    state["ending"] = "interrupted"
-                    break
-            flush(clock())
+            run.loop(duration_s, sync_interval_s, silent_s, batch_s, stop)
+            run.flush(clock())
             # stop the stream; records still in flight are whole records too: keep them
             client.stop()
-            t_end = clock()
-            while clock() - t_end < 3.0:
-                data = link.read(0.05)
-                if not data and clock() - last_data > 0.25:
-                    break
-                if data:
-                    last_data = clock()
-                    take(data, last_data)
+            run.drain()
         except KeyboardInterrupt:
-            state["ending"] = "interrupted"
-            flush(clock())
+            run.ending = "interrupted"
+            run.flush(clock())
             try:
                 client.stop()
             except DeviceError:
                 pass
     except LinkLost as exc:
-        state["ending"], state["error"] = "cable_pulled", str(exc)
-        flush(clock())
+        run.ending, run.error = "cable_pulled", str(exc)
+        run.flush(clock())
     except OSError as exc:
         if exc.errno not in _DISK_ERRNOS:
-            state["ending"], state["error"] = "error", f"{type(exc).__name__}: {exc}"
+            run.ending, run.error = "error", f"{type(exc).__name__}: {exc}"
             raise
-        state["ending"], state["error"] = "disk_full", str(exc)
+        run.ending, run.error = "disk_full", str(exc)
     except BaseException as exc:
-        state["ending"], state["error"] = "error", f"{type(exc).__name__}: {exc}"
+        run.ending, run.error = "error", f"{type(exc).__name__}: {exc}"
         raise
     finally:
         if not f.closed:
-            f.close(
-                state["ending"],
-                ended_utc=_utc(),
-                records=state["records"],
-                records_per_station={str(k): v for k, v in sorted(per_station.items())},
-                garbage_bytes=stream.garbage,
-                unexpected_records=stream.unexpected,
-                device_seconds=per_station[first] / s.rate_hz,
-                alerts=dict(Counter(a.kind for a in checks.alerts if a.on)) if checks else {},
-                error=state["error"],
-            )
-    return RecordResult(
-        f.path, f.header["ending"], state["records"], dict(per_station), stream.garbage, stream.unexpected,
-        per_station[first] / s.rate_hz, list(checks.alerts) if checks else [], state["error"],
-    )  # fmt: skip
+            run.close()
+    return run.result()
+
+
+class _Run:
+    """One recording in progress: the stream splitter, the file, the counts, the batch not yet taken."""
+
+    def __init__(
+        self,
+        client: LibertyClient,
+        f: RecordingFile,
+        stations: tuple[int, ...],
+        checks: LiveChecks | None,
+        on_alert: Callable[[Alert], None] | None,
+        on_records: Callable[[bytes, float], None] | None,
+        clock: Callable[[], float],
+    ) -> None:
+        self.client, self.link, self.s = client, client.link, client.settings
+        self.f, self.checks, self.on_alert, self.on_records, self.clock = (
+            f,
+            checks,
+            on_alert,
+            on_records,
+            clock,
+        )
+        self.stream = RecordStream(self.s.record_size, tuple(client.active), preamble=client.preamble)
+        self.per_station: Counter[int] = Counter()
+        self.records, self.ending, self.error = 0, "running", None
+        self.first, self.size, self.keep = stations[0], self.s.record_size, set(stations)
+        self.t0 = self.last_data = self.last_take = clock()
+        self.pend = bytearray()  # bytes read, not yet taken: the checks and the disk get ~20 batches a second
+
+    def alert(self, alerts) -> None:
+        for a in alerts:
+            if self.on_alert:
+                self.on_alert(a)
+
+    def take(self, data: bytes, now: float) -> None:
+        recs = self.stream.feed(data)
+        if not recs:
+            return
+        size = self.size
+        if self.keep != set(self.client.active):
+            recs = b"".join(recs[i : i + size] for i in range(0, len(recs), size) if recs[i + 2] in self.keep)
+        for i in range(2, len(recs), size):
+            self.per_station[recs[i]] += 1
+        self.records += len(recs) // size
+        self.f.append(recs)
+        if self.checks is not None:
+            self.alert(self.checks.update(recs, now))
+        if self.on_records is not None:
+            self.on_records(recs, now)
+
+    def flush(self, now: float) -> None:
+        if self.pend:
+            data = bytes(self.pend)
+            self.pend.clear()
+            self.take(data, now)
+
+    def loop(
+        self,
+        duration_s: float | None,
+        sync_interval_s: float,
+        silent_s: float,
+        batch_s: float,
+        stop: Callable[[], bool] | None,
+    ) -> None:
+        """Read and take batches until the duration, a silent device, a refused layout or ``stop()``."""
+        last_sync = self.t0
+        while True:
+            data = self.link.read(0.05)
+            now = self.clock()
+            if data:
+                self.last_data = now
+                self.pend += data
+            if self.pend and (now - self.last_take >= batch_s or len(self.pend) >= 65536):
+                self.flush(now)
+                self.last_take = now
+            elif not data and self.checks is not None:
+                self.alert(self.checks.tick(now))
+            if now - self.last_data > silent_s:
+                self.ending = "device_silent"
+                return
+            if self.stream.unexpected and not self.records and now - self.t0 > 1.0:
+                self.ending = "refused"
+                self.error = (
+                    f"{self.stream.unexpected} records of another layout than {self.s.output_command()}"
+                )
+                return
+            if now - last_sync >= sync_interval_s:
+                self.f.sync()
+                last_sync = now
+            if duration_s is not None and self.per_station[self.first] >= duration_s * self.s.rate_hz:
+                self.ending = "duration"
+                return
+            if stop is not None and stop():
+                self.ending = "interrupted"
+                return
+
+    def drain(self) -> None:
+        """After the stop command: take what is still in flight (up to 3 s, until 0.25 s of silence)."""
+        t_end = self.clock()
+        while self.clock() - t_end < 3.0:
+            data = self.link.read(0.05)
+            if not data and self.clock() - self.last_data > 0.25:
+                break
+            if data:
+                self.last_data = self.clock()
+                self.take(data, self.last_data)
+
+    def close(self) -> None:
+        checks = self.checks
+        self.f.close(
+            self.ending,
+            ended_utc=_utc(),
+            records=self.records,
+            records_per_station={str(k): v for k, v in sorted(self.per_station.items())},
+            garbage_bytes=self.stream.garbage,
+            unexpected_records=self.stream.unexpected,
+            device_seconds=self.per_station[self.first] / self.s.rate_hz,
+            alerts=dict(Counter(a.kind for a in checks.alerts if a.on)) if checks else {},
+            error=self.error,
+        )
+
+    def result(self) -> RecordResult:
+        checks = self.checks
+        return RecordResult(
+            self.f.path, self.f.header["ending"], self.records, dict(self.per_station), self.stream.garbage,
+            self.stream.unexpected, self.per_station[self.first] / self.s.rate_hz,
+            list(checks.alerts) if checks else [], self.error,
+        )  # fmt: skip

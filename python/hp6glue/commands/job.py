@@ -42,37 +42,8 @@ def _fmt_list(values) -> str:
     return ", ".join(str(v) for v in values) if values else "-"
 
 
-def _show(args: argparse.Namespace) -> int:
-    from ..inform import parse_job
-    from ..inform.rules import check_job, summarize_violations
-    from ..inform.summary import summarize_job
-
-    job = parse_job(args.path)
-    summary = summarize_job(job)
-    failed = False
-    violations = []
-    if args.controller:
-        from ..inform.profiles import resolve_options
-
-        try:
-            profile, opts = resolve_options(args.controller, {"v_unit": args.v_unit})
-        except ValueError as exc:
-            from ..errors import InputError
-
-            raise InputError(str(exc), field="--controller") from None
-        violations = check_job(job, profile, opts)
-        failed = bool(violations)
-        summary["rules"] = {
-            "controller": profile.name,
-            "passed": not violations,
-            "violations": [{"rule": v.name, "message": v.message} for v in violations],
-        }
-    if args.json:
-        from ._common import print_json
-
-        print_json(summary)
-        return 1 if failed else 0
-    s = summary
+def _summary_lines(s: dict) -> list[str]:
+    """The job summary (``summarize_job``) as the lines ``hp6glue job show`` prints, rules aside."""
     npos = ", ".join(f"{k} {n}" for k, n in s["npos"].items() if n) or "none"
     lines = [
         f"job {s['name']}",
@@ -115,6 +86,41 @@ def _show(args: argparse.Namespace) -> int:
             f"  folder      {s['folder'] or '-'}; arguments {'//ARGINFO' if s['arg_info'] is not None else '-'}"
         )
     lines.append(f"  V= unit     {s['v_unit'] or 'not stated (--v-unit or the cell gives it)'}")
+    return lines
+
+
+def _show(args: argparse.Namespace) -> int:
+    from ..inform import parse_job
+    from ..inform.rules import check_job, summarize_violations
+    from ..inform.summary import summarize_job
+
+    job = parse_job(args.path)
+    summary = summarize_job(job)
+    failed = False
+    violations = []
+    if args.controller:
+        from ..inform.profiles import resolve_options
+
+        try:
+            profile, opts = resolve_options(args.controller, {"v_unit": args.v_unit})
+        except ValueError as exc:
+            from ..errors import InputError
+
+            raise InputError(str(exc), field="--controller") from None
+        violations = check_job(job, profile, opts)
+        failed = bool(violations)
+        summary["rules"] = {
+            "controller": profile.name,
+            "passed": not violations,
+            "violations": [{"rule": v.name, "message": v.message} for v in violations],
+        }
+    if args.json:
+        from ._common import print_json
+
+        print_json(summary)
+        return 1 if failed else 0
+    s = summary
+    lines = _summary_lines(s)
     if "rules" in s:
         r = s["rules"]
         lines.append(

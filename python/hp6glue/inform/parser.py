@@ -204,6 +204,33 @@ def _header_value(line: str, key: str) -> str | None:
     return None
 
 
+def _parse_job_header(lines: _Lines) -> tuple[str, str | None, list[int], int]:
+    """``/JOB``, ``//NAME``, an optional ``///FOLDERNAME``, ``//POS`` and ``///NPOS``: (name, folder,
+    position counts, line of ///NPOS)."""
+    number, line = lines.next("/JOB")
+    if line.strip() != "/JOB":
+        raise lines.error(f"expected '/JOB' on the first line, got {line.strip()!r}", number)
+    number, line = lines.next("//NAME")
+    name = _header_value(line.strip(), "//NAME")
+    if not name:
+        raise lines.error(f"expected '//NAME <name>', got {line.strip()!r}", number, "NAME")
+    folder = None
+    number, line = lines.next("//POS")
+    while (value := _header_value(line.strip(), "///FOLDERNAME")) is not None and folder is None:
+        folder = value
+        number, line = lines.next("//POS")
+    if line.strip() != "//POS":
+        raise lines.error(f"expected '//POS' (or one ///FOLDERNAME before it), got {line.strip()!r}", number)
+    npos_line, line = lines.next("///NPOS")
+    npos_text = _header_value(line.strip(), "///NPOS")
+    if npos_text is None:
+        raise lines.error(f"expected '///NPOS C,BC,EC,P,BP,EX', got {line.strip()!r}", npos_line, "NPOS")
+    npos = [_int(v, lines, npos_line, "NPOS") for v in npos_text.split(",")]
+    if len(npos) != len(POSITION_KINDS):
+        raise lines.error(f"///NPOS needs 6 counts (C,BC,EC,P,BP,EX), got {len(npos)}", npos_line, "NPOS")
+    return name, folder, npos, npos_line
+
+
 def parse_job(path_or_text: str | bytes | os.PathLike[str], v_unit: str | None = None) -> Job:
     """Read an INFORM job from a file path, its bytes or its text.
 
@@ -234,28 +261,7 @@ def parse_job(path_or_text: str | bytes | os.PathLike[str], v_unit: str | None =
     _check_number_sizes(text, path)
     lines = _Lines(text, path)
 
-    number, line = lines.next("/JOB")
-    if line.strip() != "/JOB":
-        raise lines.error(f"expected '/JOB' on the first line, got {line.strip()!r}", number)
-    number, line = lines.next("//NAME")
-    name = _header_value(line.strip(), "//NAME")
-    if not name:
-        raise lines.error(f"expected '//NAME <name>', got {line.strip()!r}", number, "NAME")
-    folder = None
-    number, line = lines.next("//POS")
-    while (value := _header_value(line.strip(), "///FOLDERNAME")) is not None and folder is None:
-        folder = value
-        number, line = lines.next("//POS")
-    if line.strip() != "//POS":
-        raise lines.error(f"expected '//POS' (or one ///FOLDERNAME before it), got {line.strip()!r}", number)
-    npos_line, line = lines.next("///NPOS")
-    npos_text = _header_value(line.strip(), "///NPOS")
-    if npos_text is None:
-        raise lines.error(f"expected '///NPOS C,BC,EC,P,BP,EX', got {line.strip()!r}", npos_line, "NPOS")
-    npos = [_int(v, lines, npos_line, "NPOS") for v in npos_text.split(",")]
-    if len(npos) != len(POSITION_KINDS):
-        raise lines.error(f"///NPOS needs 6 counts (C,BC,EC,P,BP,EX), got {len(npos)}", npos_line, "NPOS")
-
+    name, folder, npos, npos_line = _parse_job_header(lines)
     start = lines.i
     positions, fmt, section = _parse_positions(lines)
     pos_lines = tuple(lines.lines[start : lines.i - 1])

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import ValidationError
-from .model import POSTYPES, Call, Dout, Job, Move, PosRef, Pulse, Timer, Wait
+from .model import POSTYPES, Call, Dout, Instruction, Job, Move, Position, PosRef, Pulse, Speed, Timer, Wait
 from .profiles import V_UNITS, ControllerProfile, WriteOptions
 
 __all__ = ["RULES", "RuleViolation", "check_job", "check_name", "raise_for_violations"]
@@ -144,45 +144,7 @@ def check_job(job: Job, profile: ControllerProfile, opts: WriteOptions) -> list[
         if pos.postype not in POSTYPES:
             out.append(RuleViolation("postype", f"{where}: unknown ///POSTYPE {pos.postype!r}"))
             continue
-        if pos.is_pulse:
-            if not pos.values or not all(
-                isinstance(v, int) or (isinstance(v, float) and v.is_integer()) for v in pos.values
-            ):
-                out.append(
-                    RuleViolation("values", f"{where}: PULSE values must be integers, got {pos.values}")
-                )
-        elif pos.data == "ANGLE":
-            if not pos.values or not all(math.isfinite(v) for v in pos.values):
-                out.append(RuleViolation("values", f"{where}: ANGLE values must be finite, got {pos.values}"))
-        else:
-            needed = 6 if pos.kind in ("C", "P") else None
-            if needed is not None and len(pos.values) != needed:
-                out.append(
-                    RuleViolation(
-                        "values",
-                        f"{where}: RECTAN needs {needed} values (X,Y,Z,Rx,Ry,Rz), got {len(pos.values)}",
-                    )
-                )
-            if not all(math.isfinite(v) for v in pos.values):
-                out.append(RuleViolation("values", f"{where}: values must be finite, got {pos.values}"))
-            if pos.rconf is None:
-                out.append(RuleViolation("rconf-missing", f"{where}: RECTAN position without ///RCONF"))
-            else:
-                if len(pos.rconf) not in rconf_lengths:
-                    allowed = " or ".join(map(str, dict.fromkeys(rconf_lengths)))
-                    out.append(
-                        RuleViolation(
-                            "rconf-length",
-                            f"{where}: ///RCONF has {len(pos.rconf)} values; {p} takes {allowed} "
-                            f"(default {profile.rconf_length}, option rconf_length)",
-                        )
-                    )
-                if any(v not in (0, 1) for v in pos.rconf):
-                    out.append(
-                        RuleViolation(
-                            "rconf-flags", f"{where}: ///RCONF values must be 0 or 1, got {pos.rconf}"
-                        )
-                    )
+        out += _value_rules(pos, where, profile, rconf_lengths)
 
     if len(job.positions) > max_points:
         out.append(
@@ -198,9 +160,54 @@ def check_job(job: Job, profile: ControllerProfile, opts: WriteOptions) -> list[
     return out
 
 
-def _check_instructions(
-    job: Job, profile: ControllerProfile, opts: WriteOptions, tables: set[tuple[str, int]]
+def _value_rules(
+    pos: Position, where: str, profile: ControllerProfile, rconf_lengths: tuple[int, ...]
 ) -> list[RuleViolation]:
+    """A position's values (integers for PULSE, finite, 6 for RECTAN) and its ///RCONF flags."""
+    out: list[RuleViolation] = []
+    p = profile.name
+    if pos.is_pulse:
+        if not pos.values or not all(
+            isinstance(v, int) or (isinstance(v, float) and v.is_integer()) for v in pos.values
+        ):
+            out.append(RuleViolation("values", f"{where}: PULSE values must be integers, got {pos.values}"))
+    elif pos.data == "ANGLE":
+        if not pos.values or not all(math.isfinite(v) for v in pos.values):
+            out.append(RuleViolation("values", f"{where}: ANGLE values must be finite, got {pos.values}"))
+    else:
+        needed = 6 if pos.kind in ("C", "P") else None
+        if needed is not None and len(pos.values) != needed:
+            out.append(
+                RuleViolation(
+                    "values",
+                    f"{where}: RECTAN needs {needed} values (X,Y,Z,Rx,Ry,Rz), got {len(pos.values)}",
+                )
+            )
+        if not all(math.isfinite(v) for v in pos.values):
+            out.append(RuleViolation("values", f"{where}: values must be finite, got {pos.values}"))
+        if pos.rconf is None:
+            out.append(RuleViolation("rconf-missing", f"{where}: RECTAN position without ///RCONF"))
+        else:
+            if len(pos.rconf) not in rconf_lengths:
+                allowed = " or ".join(map(str, dict.fromkeys(rconf_lengths)))
+                out.append(
+                    RuleViolation(
+                        "rconf-length",
+                        f"{where}: ///RCONF has {len(pos.rconf)} values; {p} takes {allowed} "
+                        f"(default {profile.rconf_length}, option rconf_length)",
+                    )
+                )
+            if any(v not in (0, 1) for v in pos.rconf):
+                out.append(
+                    RuleViolation("rconf-flags", f"{where}: ///RCONF values must be 0 or 1, got {pos.rconf}")
+                )
+    return out
+
+
+def _v_unit_rules(
+    job: Job, profile: ControllerProfile, opts: WriteOptions
+) -> tuple[str | None, list[RuleViolation]]:
+    """The unit V= numbers are in (option or job) and whether the controller offers it."""
     out: list[RuleViolation] = []
     v_unit = opts.v_unit or job.v_unit
     if opts.v_unit and job.v_unit and opts.v_unit != job.v_unit:
@@ -213,7 +220,73 @@ def _check_instructions(
         out.append(
             RuleViolation("v-unit", f"V= in {v_unit}: {profile.name} offers {', '.join(profile.v_units)}")
         )
-    unit_reported = False
+    return v_unit, out
+
+
+def _io_rules(ins: Instruction, number: int, opts: WriteOptions) -> list[RuleViolation]:
+    """Signal numbers and times of DOUT, PULSE, WAIT and TIMER within the options' ranges."""
+    out: list[RuleViolation] = []
+    if isinstance(ins, (Dout, Pulse, Wait)):
+        lo, hi = opts.signal_range
+        if not lo <= ins.signal <= hi:
+            port = getattr(ins, "port", "OT")
+            out.append(
+                RuleViolation(
+                    "signal-range",
+                    f"instruction {number} ({type(ins).__name__.upper()}): {port}#({ins.signal}) "
+                    f"outside {lo}..{hi}",
+                )
+            )
+    if isinstance(ins, (Timer, Pulse, Wait)):
+        seconds = ins.seconds if isinstance(ins, (Timer, Pulse)) else ins.timeout
+        lo, hi = opts.time_range_s
+        if seconds is not None and not _in(round(seconds, 2), lo, hi):
+            out.append(
+                RuleViolation(
+                    "time-range",
+                    f"instruction {number} ({type(ins).__name__.upper()}): T={seconds} s outside {lo}..{hi} s",
+                )
+            )
+    return out
+
+
+def _speed_rules(speed: Speed, where: str, opts: WriteOptions, v_unit: str | None) -> list[RuleViolation]:
+    """A move's speed within the options' range, checked as written: V= and VR= carry 1 decimal, VJ= 2
+    (the templates' formats). An unconfigured V= unit gives a ``v-unit`` violation."""
+    s = type(speed)(speed.kind, round(speed.value, 2 if speed.kind in ("VJ", "VE") else 1))
+    if s.kind == "VJ":
+        lo, hi = opts.joint_speed_range_pct
+        if not _in(s.value, lo, hi):
+            return [RuleViolation("speed-vj", f"{where}: VJ={s.value} % outside {lo}..{hi} %")]
+    elif s.kind == "VR":
+        lo, hi = opts.rotation_speed_range_deg_s
+        if not _in(s.value, lo, hi):
+            return [RuleViolation("speed-vr", f"{where}: VR={s.value} deg/s outside {lo}..{hi}")]
+    elif s.kind == "V":
+        if v_unit is None:
+            return [
+                RuleViolation(
+                    "v-unit",
+                    f"{where}: the unit of V= is not configured; pass v_unit='mm/s' or "
+                    "'cm/min' (the controller's setting)",
+                )
+            ]
+        mm_s = s.value / V_UNITS[v_unit]
+        lo, hi = opts.linear_speed_range_mm_s
+        if not _in(mm_s, lo, hi):
+            return [
+                RuleViolation(
+                    "speed-v", f"{where}: V={s.value} {v_unit} = {mm_s:g} mm/s outside {lo}..{hi} mm/s"
+                )
+            ]
+    return []
+
+
+def _check_instructions(
+    job: Job, profile: ControllerProfile, opts: WriteOptions, tables: set[tuple[str, int]]
+) -> list[RuleViolation]:
+    v_unit, out = _v_unit_rules(job, profile, opts)
+    unit_reported = False  # an unconfigured V= unit is reported once
     missing: set[PosRef] = set()
     for number, ins in enumerate(job.instructions, start=1):
         if isinstance(ins, Call):
@@ -222,30 +295,8 @@ def _check_instructions(
                 for v in check_name(ins.job, profile, "called job")
             ]
             continue
-        if isinstance(ins, (Dout, Pulse, Wait)):
-            lo, hi = opts.signal_range
-            if not lo <= ins.signal <= hi:
-                port = getattr(ins, "port", "OT")
-                out.append(
-                    RuleViolation(
-                        "signal-range",
-                        f"instruction {number} ({type(ins).__name__.upper()}): {port}#({ins.signal}) "
-                        f"outside {lo}..{hi}",
-                    )
-                )
-        if isinstance(ins, (Timer, Pulse, Wait)):
-            seconds = ins.seconds if isinstance(ins, (Timer, Pulse)) else ins.timeout
-            lo, hi = opts.time_range_s
-            if seconds is not None and not _in(round(seconds, 2), lo, hi):
-                out.append(
-                    RuleViolation(
-                        "time-range",
-                        f"instruction {number} ({type(ins).__name__.upper()}): T={seconds} s outside {lo}..{hi} s",
-                    )
-                )
-        if not isinstance(ins, Move):
-            continue
-        move: Move | None = ins
+        out += _io_rules(ins, number, opts)
+        move: Move | None = ins if isinstance(ins, Move) else None
         while move is not None:
             where = f"instruction {number} ({move.command} {' '.join(map(str, move.targets))})"
             for ref in move.targets:
@@ -258,41 +309,13 @@ def _check_instructions(
             if move.pl is not None and not profile.pl_range[0] <= move.pl <= profile.pl_range[1]:
                 lo, hi = profile.pl_range
                 out.append(RuleViolation("pl-range", f"{where}: PL={move.pl} outside {lo}..{hi}"))
-            s = move.speed
-            if s is not None:
-                # Checked as written: V= and VR= carry 1 decimal, VJ= 2 (the templates' formats).
-                s = type(s)(s.kind, round(s.value, 2 if s.kind in ("VJ", "VE") else 1))
-                if s.kind == "VJ":
-                    lo, hi = opts.joint_speed_range_pct
-                    if not _in(s.value, lo, hi):
-                        out.append(RuleViolation("speed-vj", f"{where}: VJ={s.value} % outside {lo}..{hi} %"))
-                elif s.kind == "VR":
-                    lo, hi = opts.rotation_speed_range_deg_s
-                    if not _in(s.value, lo, hi):
-                        out.append(
-                            RuleViolation("speed-vr", f"{where}: VR={s.value} deg/s outside {lo}..{hi}")
-                        )
-                elif s.kind == "V":
-                    if v_unit is None:
-                        if not unit_reported:
-                            unit_reported = True
-                            out.append(
-                                RuleViolation(
-                                    "v-unit",
-                                    f"{where}: the unit of V= is not configured; pass v_unit='mm/s' or "
-                                    "'cm/min' (the controller's setting)",
-                                )
-                            )
-                    else:
-                        mm_s = s.value / V_UNITS[v_unit]
-                        lo, hi = opts.linear_speed_range_mm_s
-                        if not _in(mm_s, lo, hi):
-                            out.append(
-                                RuleViolation(
-                                    "speed-v",
-                                    f"{where}: V={s.value} {v_unit} = {mm_s:g} mm/s outside {lo}..{hi} mm/s",
-                                )
-                            )
+            if move.speed is not None:
+                for v in _speed_rules(move.speed, where, opts, v_unit):
+                    if v.name == "v-unit":
+                        if unit_reported:
+                            continue
+                        unit_reported = True
+                    out.append(v)
             move = move.plus
     return out
 

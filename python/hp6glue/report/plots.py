@@ -45,6 +45,12 @@ def angle_plots(series: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray] |
     return plots
 
 
+def _along_path_mm(title: str, y_label: str, curves: list[Curve], limits: list[Limit], missing: str) -> Plot:
+    """A plot against arclength of values in m, both axes shown in mm (``missing`` when no curve)."""
+    return Plot(title, "arclength s [mm]", y_label, curves, limits, x_scale=1000.0, y_scale=1000.0,
+                missing="" if curves else missing)  # fmt: skip
+
+
 def speed_plot(
     series: Mapping[str, tuple[np.ndarray, np.ndarray] | None], v_max: float | None = None
 ) -> Plot:
@@ -53,16 +59,7 @@ def speed_plot(
         Curve(k, v[0], v[1], STYLE_BY_SOURCE.get(k, "solid")) for k, v in series.items() if v is not None
     ]
     limits = [Limit("max TCP speed", v_max)] if v_max else []
-    return Plot(
-        "TCP speed along the bead",
-        "arclength s [mm]",
-        "speed [mm/s]",
-        curves,
-        limits,
-        x_scale=1000.0,
-        y_scale=1000.0,
-        missing="" if curves else "no speed profile",
-    )
+    return _along_path_mm("TCP speed along the bead", "speed [mm/s]", curves, limits, "no speed profile")
 
 
 def joint_plots(
@@ -95,15 +92,8 @@ def clearance_plot(s: np.ndarray | None, clearance: np.ndarray | None, margin: f
     """Smallest distance robot+tool to the cell along the path (m), with the required margin (m)."""
     curves = [Curve("clearance", s, clearance)] if s is not None and clearance is not None else []
     limits = [Limit("required margin", margin, "lower")] if margin is not None else []
-    return Plot(
-        "Clearance along the path",
-        "arclength s [mm]",
-        "clearance [mm]",
-        curves,
-        limits,
-        x_scale=1000.0,
-        y_scale=1000.0,
-        missing="" if curves else "no collision model for this cell",
+    return _along_path_mm(
+        "Clearance along the path", "clearance [mm]", curves, limits, "no collision model for this cell"
     )
 
 
