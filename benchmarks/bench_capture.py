@@ -1,9 +1,10 @@
 """Capture speed: 10 minutes of 2 sensors at 240 Hz (288k records) read from each format, on one core.
 
 Run: tools/dev.sh bench capture   (or .venv/bin/python benchmarks/bench_capture.py)
-Targets (issue 5): binary < 0.5 s, CSV < 1.5 s. Prints the best of 3 runs per format.
-For the CSV files the peer runs in the same run on the same file: ``pandas.read_csv`` plus the project's own
-Euler / quaternion conversion to matrices (issue 19: hp6glue's whole read, cleaning included, within 2x).
+Targets (issue 5): binary < 0.5 s, CSV < 1.5 s. Prints the best of 3 runs per format (5 for the CSVs).
+For the CSV files the peer runs in the same run on the same file, best of 5 as well, alternating with
+hp6glue's reads: ``pandas.read_csv`` plus the project's own Euler / quaternion conversion to matrices
+(issue 19: hp6glue's whole read, cleaning included, within 2x).
 """
 
 from __future__ import annotations
@@ -108,13 +109,24 @@ def main() -> None:
             size = path.stat().st_size / 1e6
             demos = read_recording(path)
             n = sum(x.n for x in demos)
-            sec, cpu = best_of(lambda path=path: read_recording(path))
+            if path.suffix == ".csv":
+                # alternate ours and the peer's, so that a change of load hits both alike
+                pairs = [
+                    (
+                        best_of(lambda path=path: read_recording(path), 1),
+                        best_of(lambda path=path: pandas_peer(path), 1),
+                    )
+                    for _ in range(5)
+                ]
+                sec, cpu = min(p[0][0] for p in pairs), min(p[0][1] for p in pairs)
+                peer = min(p[1][1] for p in pairs)
+            else:
+                sec, cpu = best_of(lambda path=path: read_recording(path))
             print(
                 f"  {name:28s} {size:7.1f} MB  wall {sec:6.3f} s  cpu {cpu:6.3f} s  ({n} samples out, "
                 f"{tf.n_records / cpu / 1e6:.2f} M records/s by cpu)"
             )
             if path.suffix == ".csv":
-                _, peer = best_of(lambda path=path: pandas_peer(path))
                 print(
                     f"  {'  peer: pandas.read_csv + conversion':28s} {'':7s}     cpu {peer:6.3f} s  "
                     f"(hp6glue / peer = {cpu / peer:.2f})"

@@ -386,7 +386,9 @@ class _Table:
 
     def get(self, idxs: list[int], rows: np.ndarray | slice = slice(None)) -> np.ndarray:
         cols = [self.col[i] for i in idxs]
-        return self.vals[:, cols] if isinstance(rows, slice) else self.vals[np.ix_(rows, cols)]
+        if isinstance(rows, slice):
+            return self.vals[:, cols]
+        return np.column_stack([self.vals[:, c].take(rows) for c in cols])  # a column at a time: contiguous
 
 
 def _streams(

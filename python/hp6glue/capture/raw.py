@@ -118,9 +118,6 @@ def iter_lines(text: str, start: int = 0) -> Iterator[tuple[str, int]]:
         yield text[pos:], len(text)
 
 
-# What a line of plain numbers holds; anything else (quotes, letters, \v \f \x1c-\x1e that str.splitlines
-# breaks lines at and pandas does not) sends a block to the line-wise path.
-_NUMERIC_BYTES = b"0123456789+-.eE \t\n"
 _BLANK_BYTES = frozenset(b" \t\r\n")
 
 
@@ -150,14 +147,14 @@ def parse_numeric_text(
             return None
         buf, start = body.encode("ascii"), 0
     sep = delimiter.encode()
-    allowed = _NUMERIC_BYTES + sep
-    # Only digits, signs, points, exponents, blanks, newlines and the delimiter: no line boundary that
-    # str.splitlines sees and pandas does not (\v, \f, \x1c-\x1e), no quotes or comments; pandas then
-    # gives one row per line.
-    if len(buf.translate(None, allowed)) != len(buf[:start].translate(None, allowed)):
-        stray = buf[start:].translate(None, allowed)
-        if stray.strip(b"\r") or stray.count(b"\r") != buf.count(b"\r\n", start):
-            return None  # only \r\n line ends may remain, which pandas splits as str.splitlines does
+    # Every field is read as a float, so text, quotes, comments, missing fields and line boundaries that
+    # pandas does not share with str.splitlines (\x1c-\x1e) fail the read as a whole. Two do not: \v and
+    # \f, blanks to pandas' number parser, line boundaries to str.splitlines; and a lone \r is left to the
+    # line-wise path too.
+    if buf.find(b"\x0b", start) != -1 or buf.find(b"\x0c", start) != -1:
+        return None
+    if buf.find(b"\r", start) != -1 and buf.count(b"\r", start) != buf.count(b"\r\n", start):
+        return None
     end = len(buf)
     while end > start and buf[end - 1] in _BLANK_BYTES:  # trailing blank lines (and blanks) dropped
         end -= 1
