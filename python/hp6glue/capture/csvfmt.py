@@ -440,4 +440,5 @@ def _streams(
             _rows_issue("bad_line", ~sgood, "rows have no integer sensor number", table.lines, "skipped")
         )
     sid_all = np.where(sgood, sv, -1).astype(np.int64)
-    return [make(int(sid), np.flatnonzero(sid_all == sid), d) for sid in np.unique(sid_all[sgood])]
+    present = np.flatnonzero(np.bincount(sid_all[sgood]))  # sorted, as np.unique (numbers < 1e6), in O(n)
+    return [make(int(sid), np.flatnonzero(sid_all == sid), d) for sid in present]
