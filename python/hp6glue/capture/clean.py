@@ -35,12 +35,12 @@ from .model import (
 )
 from .options import NOMINAL_RATES_HZ, OUT_OF_MAP_CODES, ReadOptions
 from .raw import UNIT_SCALE, RawFile, RawStream, parse_units, row_norm, same_as_previous
-from .timing import _slope, frame_index, recover_rate
+from .timing import _slope as _slope  # re-exported: tests and older callers import it from here
+from .timing import frame_index, recover_rate
 
 _log = logging.getLogger("hp6glue.capture")
 
 __all__ = ["NOMINAL_RATES_HZ", "OUT_OF_MAP_CODES", "ReadOptions", "clean_file", "infer_units"]
-_ = _slope  # kept importable here (tests and older callers use hp6glue.capture.clean._slope)
 
 
 def _first(where: NDArray[np.int64], mask: NDArray[np.bool_], k: int = 20) -> list[int]:
