@@ -1,7 +1,9 @@
-"""Compatibility name of the demonstration simulator, which now lives in :mod:`hp6glue.sim`.
+"""Deprecated old name of the demonstration simulator, which lives in :mod:`hp6glue.sim`: use that.
 
-``from hp6glue.capture import simulate as sim`` keeps working: every public name of
+``from hp6glue.capture import simulate as sim`` keeps working for old callers: every public name of
 :mod:`hp6glue.sim.demonstration` (and the tracker field models of :mod:`hp6glue.sim.field`) is re-exported.
+A thin alias of the sim stage (tests/python/architecture.py places it there, not in capture): nothing in the
+capture stage imports it, and no new code should.
 """
 
 from __future__ import annotations

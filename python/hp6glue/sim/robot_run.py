@@ -196,9 +196,7 @@ def zero_mean_source(T_base_source: Array, field: TrackerField, p_true: Array) -
 
     A constant position error is indistinguishable from a shifted source and a constant orientation error
     from a rotated one, for any measurement through the tracker; this is the pose a calibration can find."""
-    from scipy.spatial.transform import Rotation
-
-    w_bar = Rotation.from_rotvec(field.rotation_error(p_true)).mean().as_rotvec()
+    w_bar = frames.quat_to_rotvec(frames.quat_average(frames.rotvec_to_quat(field.rotation_error(p_true))))
     R = T_base_source[:3, :3] @ frames.rotvec_to_matrix(-w_bar)
     b = p_true @ T_base_source[:3, :3].T + T_base_source[:3, 3]
     p_m = p_true + field.position_error(p_true)
