@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 import sim_cases as C
@@ -43,6 +44,21 @@ def calibrate(world, cell, job, poses, seed):
     return solve_tracker_field(as_demo(rec), told, cell)
 
 
+def speed_bias_pct(prog, rec) -> float:
+    """Mean relative error (%) of the commanded speed against the worker's progress along the path, over the
+    bead samples, each sample on the MOVL segment nearest its true tip (as plan.score_fidelity places it):
+    positive when the robot is faster than the worker."""
+    tp = prog.tool_path
+    (info,) = tp.beads
+    a, b = info.first, info.last
+    Ti, seg = plan.interpolate_movl(tp.T_work_tcp[a : b + 1], step=0.0005)
+    p, _R, v, on = C.truth_arrays(rec)
+    _, j = cKDTree(Ti[:, :3, 3]).query(p[on])
+    v_cmd = prog.speed[a + 1 : b + 1][np.clip(seg[j], 0, b - a - 1)]
+    ok = v[on] > 1e-6
+    return float(np.mean(v_cmd[ok] / v[on][ok] - 1.0) * 100)
+
+
 def score(rec, cell, robot, beads, fcal=None):
     demo = C.demo_of(rec)
     calib = C.Calib(rec.T_marker_tip)
@@ -52,8 +68,9 @@ def score(rec, cell, robot, beads, fcal=None):
         calib = C.Calib(rec.T_marker_tip, fcal.T_work_source(cell))
     tp = skill.transfer_skill(demo, beads, cell, calibration=calib)
     prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
-    return plan.score_fidelity(prog, *C.truth_arrays(rec), T_work_source_true=np.linalg.inv(rec.T_source_work),
-                               robot=robot, true_path_work=C.sim.bead_line(rec))  # fmt: skip
+    f = plan.score_fidelity(prog, *C.truth_arrays(rec), T_work_source_true=np.linalg.inv(rec.T_source_work),
+                            robot=robot, true_path_work=C.sim.bead_line(rec))  # fmt: skip
+    return f, speed_bias_pct(prog, rec)
 
 
 def main() -> None:
@@ -63,7 +80,7 @@ def main() -> None:
     beads = C.example_beads()
     rows = {"with": [], "without": []}
     print("| world | mount | z shape | calibration held out mm / deg | with: pos max mm, axis RMS/max, rot RMS/max deg, "
-          "speed RMS % | without: same |")  # fmt: skip
+          "speed RMS % (bias %) | without: same |")  # fmt: skip
     print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as d:
         r = plan_tracker_calibration(cell, d, n_poses=120)
@@ -74,13 +91,13 @@ def main() -> None:
             out = []
             for key, fc in (("with", fcal), ("without", None)):
                 try:
-                    f = score(rec, cell, robot, beads, fc)
+                    f, bias = score(rec, cell, robot, beads, fc)
                 except Exception as exc:  # a refused case is a result too
                     out.append(f"failed: {type(exc).__name__}: {str(exc)[:60]}")
                     continue
-                rows[key].append(f)
+                rows[key].append((f, bias))
                 out.append(f"{f.position_max_mm:.2f}, {f.axis_rms_deg:.2f}/{f.axis_max_deg:.2f}, "
-                           f"{f.orientation_rms_deg:.2f}/{f.orientation_max_deg:.2f}, {f.speed_rms_pct:.1f}")  # fmt: skip
+                           f"{f.orientation_rms_deg:.2f}/{f.orientation_max_deg:.2f}, {f.speed_rms_pct:.1f} ({bias:+.1f})")  # fmt: skip
             a = fcal.report["held_out_after"]
             print(f"| {w.seed} | {w.mount} | {w.field.z_shape} | {a['position_rms_mm']:.2f} / "
                   f"{a['rotation_rms_deg']:.3f} | {out[0]} | {out[1]} |", flush=True)  # fmt: skip
@@ -89,12 +106,16 @@ def main() -> None:
             continue
 
         def col(name: str, fs: list = fs) -> np.ndarray:
-            return np.array([getattr(f, name) for f in fs])
+            return np.array([getattr(f, name) for f, _ in fs])
+
+        bias = np.array([b for _, b in fs])
 
         print(f"{key} ({len(fs)} scored): position max {col('position_max_mm').max():.2f} mm; nozzle axis RMS worst "
               f"{col('axis_rms_deg').max():.2f}, max worst {col('axis_max_deg').max():.2f} deg; full rotation RMS worst "
               f"{col('orientation_rms_deg').max():.2f}, max worst {col('orientation_max_deg').max():.2f} deg; speed RMS "
-              f"worst {col('speed_rms_pct').max():.1f} %")  # fmt: skip
+              f"worst {col('speed_rms_pct').max():.1f} % ({(col('speed_rms_pct') > 3.0).sum()} above 3 %); speed bias "
+              f"mean {bias.mean():+.2f} %, worst {bias[np.argmax(np.abs(bias))]:+.2f} % ({(np.abs(bias) > 1.0).sum()} "
+              f"beyond 1 %)")  # fmt: skip
 
 
 if __name__ == "__main__":
