@@ -706,14 +706,16 @@ def run_pipeline(
             dxf=dxf, mesh=mesh, layer=cell.workpiece.bead_layer, mesh_units=cell.workpiece.mesh_unit_m
         )
     with progress.stage("skill transfer"):
+        # the calibration named in the cell serves when none was given (loaded here: skill opens no files)
+        named = Calibration.load(cell.tracker.calibration) if cell.tracker.calibration is not None else None
         try:
             if prior is not None:
                 # the registration refines the work piece's pose only within the field calibration's uncertainty
-                tp = skill.transfer_skill(demo, beads, cell, None, registration_prior=prior)
+                tp = skill.transfer_skill(demo, beads, cell, named, registration_prior=prior)
             else:
                 # the calibration itself (not only its pose): a saved registration carries its uncertainty along
                 given = cal if cal is not None and cal.T_work_source is not None else T_work_source
-                tp = skill.transfer_skill(demo, beads, cell, given)
+                tp = skill.transfer_skill(demo, beads, cell, given if given is not None else named)
         except ValidationError as exc:
             # The recording cannot be put on the CAD: bad input (exit 2), and the unit is the usual suspect.
             why = (

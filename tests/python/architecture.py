@@ -127,9 +127,6 @@ WHITELIST: dict[Violation, str] = {
     "plain data, to move below the cell (issue 16)",
     Violation("order", "hp6glue.plan", "hp6glue.inform"): "plan.write_program writes the job itself; "
     "the program -> job step moves to inform/from_program.py (issue 16, step 3)",
-    Violation("opens-files", "hp6glue.skill.transfer", "transfer_skill: Calibration.load"): "transfer_skill "
-    "loads the calibration named in the cell; the pipeline should load it once and pass it (issue 16, "
-    "calibration wins once)",
     **{
         Violation("rotation-math", f"hp6glue.skill.{m}", "scipy.spatial.transform"): "SciPy Rotation in "
         "registration, tilt and waypoint fitting; to move onto frames (one rotation toolkit, issue 16 step 2)"
