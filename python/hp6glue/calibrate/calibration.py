@@ -21,6 +21,24 @@ __all__ = ["Calibration"]
 Array = NDArray[np.float64]
 
 
+def write_json(path: str | os.PathLike[str], data: dict[str, Any], indent: int = 2) -> None:
+    """``data`` as JSON at ``path``, atomically (never half-written)."""
+    with atomic_write(path, "w", encoding="utf-8") as f:
+        json.dump(data, f, indent=indent)
+
+
+def read_json_object(path: Path, kind: str = "calibration") -> dict[str, Any]:
+    """The JSON object in a calibration file: a regular UTF-8 file within the size limit, else InputError."""
+    text = read_input_text(path, kind)
+    try:
+        d = json.loads(text)
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError; nesting too deep
+        raise InputError(f"cannot read {kind}: {type(exc).__name__}: {exc}", path=path) from None
+    if not isinstance(d, dict):
+        raise InputError(f"a {kind} file holds a JSON object", path=path)
+    return d
+
+
 @dataclass
 class Calibration:
     """The calibration the later stages use (metres; either part may be missing)."""
@@ -43,20 +61,13 @@ class Calibration:
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write JSON atomically."""
-        with atomic_write(path, "w", encoding="utf-8") as f:
-            json.dump(self.to_dict(), f, indent=2)
+        write_json(path, self.to_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Calibration:
         """Read a calibration JSON (missing file or bad content -> InputError)."""
         p = Path(path)
-        text = read_input_text(p, "calibration")  # a regular UTF-8 file within the size limit
-        try:
-            d = json.loads(text)
-        except (ValueError, RecursionError) as exc:  # JSONDecodeError; nesting too deep
-            raise InputError(f"cannot read calibration: {type(exc).__name__}: {exc}", path=p) from None
-        if not isinstance(d, dict):
-            raise InputError("a calibration file holds a JSON object", path=p)
+        d = read_json_object(p)
         for key, kind in (("pivot", dict), ("registration", dict), ("notes", list)):
             if d.get(key) is not None and not isinstance(d[key], kind):
                 raise InputError(f"expected a JSON {kind.__name__}", path=p, field=key)

@@ -20,7 +20,7 @@ from scipy.ndimage import median_filter
 
 from .. import frames
 
-__all__ = ["Hold", "HoldPose", "find_holds", "hold_means", "hold_poses", "match_holds"]
+__all__ = ["Hold", "HoldPose", "MatchCosts", "find_holds", "hold_means", "hold_poses", "match_holds"]
 
 Array = NDArray[np.float64]
 
@@ -167,23 +167,40 @@ def _steps(p: Array, q: Array, k: int) -> tuple[Array, Array]:
     return dist, ang
 
 
+@dataclass(frozen=True)
+class MatchCosts:
+    """The costs and limits of :func:`match_holds`.
+
+    Attributes
+    ----------
+    max_skip, max_extra : int
+        Most consecutive planned poses, and found stops, skipped between two matches.
+    band : int
+        Most found stops minus planned poses (or the reverse) before any match.
+    skip_cost, skip_extra : float
+        Cost of skipping a planned pose (missed, out of range) and of a found hold matching none (an extra
+        stop), against the squared, tolerance-scaled mismatches of a match.
+    """
+
+    max_skip: int = 16
+    max_extra: int = 3
+    band: int = 30
+    skip_cost: float = 4.0
+    skip_extra: float = 9.0
+
+
 def match_holds(
     found: list[HoldPose],
     hold_s: Array,
     plan_position: Array,
     plan_rotation: Array,
-    *,
-    max_skip: int = 16,
-    max_extra: int = 3,
-    band: int = 30,
-    skip_cost: float = 4.0,
-    skip_extra: float = 9.0,
+    costs: MatchCosts = MatchCosts(),
 ) -> tuple[list[int | None], list[int]]:
     """Match found holds to planned poses in order (dynamic programming).
 
     A match costs the mismatch of the hold's length with its TIMER, and of the step from the previous match
-    (distance and rotation angle between the two sensor poses, found vs planned); skipping a
-    planned pose (missed, out of range) costs ``skip_cost``, a found hold (an extra stop) ``skip_extra``.
+    (distance and rotation angle between the two sensor poses, found vs planned); skipping a planned pose or
+    a found hold costs as :class:`MatchCosts` says.
 
     Parameters
     ----------
@@ -195,10 +212,7 @@ def match_holds(
         Planned sensor positions (any frame: only distances between them are used).
     plan_rotation : (M, 3, 3)
         Planned sensor (or flange) orientations (only relative rotations are used).
-    max_skip, max_extra : int
-        Most consecutive planned poses, and found stops, skipped between two matches.
-    band : int
-        Most found stops minus planned poses (or the reverse) before any match.
+    costs : MatchCosts
 
     Returns
     -------
@@ -209,23 +223,21 @@ def match_holds(
     n, m = len(found), len(hold_s)
     if n == 0 or m == 0:
         return [None] * m, list(range(n))
-    kf, kp = max_extra + 1, max_skip + 1
-    fp = np.array([h.position for h in found])
-    fd, fa = _steps(fp, np.array([h.quaternion for h in found]), kf)
+    kf, kp = costs.max_extra + 1, costs.max_skip + 1
+    fd, fa = _steps(np.array([h.position for h in found]), np.array([h.quaternion for h in found]), kf)
     pd, pa = _steps(plan_position, frames.matrix_to_quat(plan_rotation), kp)
     # the step between two poses: distance (nearly independent of the source pose, the mount and the field)
     # and rotation angle (independent of the source pose and the mount), found vs planned
     dur = np.array([h.hold.duration for h in found])
     c_dur = ((dur[:, None] - hold_s[None, :]) / (0.15 * hold_s[None, :] + 0.3)) ** 2  # (n, m)
-    INF = 1e18
-    cost = np.full((n, m), INF)
+    cost = np.full((n, m), _INF)
     back = np.full((n, m, 2), -1, dtype=np.int64)
     dj = np.arange(1, kp + 1)
     tol_d = 0.1 * pd + 0.004  # (m, kp)
     tol_a = 0.05 * pa + np.radians(1.0)
     for i in range(n):
-        J = np.arange(max(0, i - band), min(m, i + band + 1))
-        best = skip_extra * i + skip_cost * J + c_dur[i, J]  # the first match: everything before skipped
+        J = np.arange(max(0, i - costs.band), min(m, i + costs.band + 1))
+        best = costs.skip_extra * i + costs.skip_cost * J + c_dur[i, J]  # the first match: all before skipped
         arg = np.full((len(J), 2), -1, dtype=np.int64)
         PJ = J[:, None] - dj[None, :]  # (J, kp) previous planned pose
         ok = PJ >= 0
@@ -235,9 +247,9 @@ def match_holds(
             step = (fd[i, di - 1] - pd[J]) / tol_d[J]
             turn = (fa[i, di - 1] - pa[J]) / tol_a[J]
             pen = step * step + turn * turn
-            c = cost[pi, PJc] + skip_extra * (di - 1) + skip_cost * (dj[None, :] - 1)
+            c = cost[pi, PJc] + costs.skip_extra * (di - 1) + costs.skip_cost * (dj[None, :] - 1)
             c = c + np.where(np.isfinite(pen), pen, 0.0) + c_dur[i, J][:, None]
-            c = np.where(ok, c, INF)
+            c = np.where(ok, c, _INF)
             k = np.argmin(c, axis=1)
             cb = c[np.arange(len(J)), k]
             better = cb < best
@@ -246,7 +258,18 @@ def match_holds(
             arg[better, 1] = PJ[better, k[better]]
         cost[i, J] = best
         back[i, J] = arg
-    total = cost + skip_extra * (n - 1 - np.arange(n))[:, None] + skip_cost * (m - 1 - np.arange(m))[None, :]
+    left = (
+        costs.skip_extra * (n - 1 - np.arange(n))[:, None] + costs.skip_cost * (m - 1 - np.arange(m))[None, :]
+    )
+    return _backtrack(cost + left, back)
+
+
+_INF = 1e18
+
+
+def _backtrack(total: Array, back: NDArray[np.int64]) -> tuple[list[int | None], list[int]]:
+    """The cheapest match's chain, from the best final cell (found hold, pose) back to its first match."""
+    n, m = total.shape
     i, j = np.unravel_index(int(np.argmin(total)), total.shape)
     match: list[int | None] = [None] * m
     while i >= 0 and j >= 0:

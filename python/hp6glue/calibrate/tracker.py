@@ -17,7 +17,6 @@ tracker's error averages to zero over the calibrated volume (docs/sim.md).
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +28,7 @@ from scipy.optimize import least_squares
 
 from .. import frames
 from ..errors import InputError
-from ..io import atomic_write, read_input_text
+from .calibration import read_json_object, write_json
 from .field_model import FieldModel, choose_model, fit_coefficients
 from .holds import HoldPose, find_holds, hold_means, hold_poses, match_holds
 
@@ -133,15 +132,14 @@ class FieldCalibration:
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        with atomic_write(path, "w", encoding="utf-8") as f:
-            json.dump(self.to_dict(), f, indent=1)
+        write_json(path, self.to_dict(), indent=1)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> FieldCalibration:
         """Read a tracker-cal.json (missing file or bad content -> InputError naming it)."""
         p = Path(path)
+        d = read_json_object(p)
         try:
-            d = json.loads(read_input_text(p, "calibration"))  # regular file, size limit, UTF-8
             T_bs = np.asarray(d["T_base_source"], float)
             T_fs = np.asarray(d["T_flange_sensor"], float)
             for key, T in (("T_base_source", T_bs), ("T_flange_sensor", T_fs)):

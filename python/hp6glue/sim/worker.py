@@ -9,6 +9,7 @@ Every choice is a model (docs/sim.md), seeded through the generator it is given.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,13 +32,13 @@ class SkillModel:
     corner_speed: float = 0.020
     corner_radius: float = 0.030  #: bends this tight or tighter count as full corners
     corner_anticipation: float = 0.015  #: m, the worker slows and tilts this far before a corner (smoothing)
-    travel_angle: float = float(np.radians(10.0))
-    corner_travel_angle: float = float(np.radians(20.0))
+    travel_angle: float = math.radians(10.0)
+    corner_travel_angle: float = math.radians(20.0)
     work_angle: float = 0.0
-    corner_work_angle: float = float(np.radians(8.0))
+    corner_work_angle: float = math.radians(8.0)
     spin: float = 0.0
-    spin_wander: float = float(np.radians(3.0))
-    angle_wander: float = float(np.radians(1.5))
+    spin_wander: float = math.radians(3.0)
+    angle_wander: float = math.radians(1.5)
     lateral_wander: float = 0.002
     height_wander: float = 0.0005
     pause_start: float = 1.0
