@@ -142,7 +142,7 @@ def _remove_path_offset(
         c, tt, nn = dp.at(a.s)
         side = np.cross(nn, tt)
         lat = np.sum((p_work[i] - c) * side, axis=1)
-        off, _ = estimate_path_offset(a.s, lat, side)
+        off, _ = estimate_path_offset(a.s, lat, side, period=dp.length if dp.closed else None)
         # the samples between bead start and end, and a second either side (held at the ends' offsets)
         w = np.flatnonzero((t >= a.t_start - 1.0) & (t <= a.t_end + 1.0))
         ti = t[i]

@@ -172,6 +172,7 @@ def estimate_path_offset(
     prior: float = 0.004,
     noise: float = 0.004,
     bin_length: float = 0.01,
+    period: float | None = None,
 ) -> tuple[Array, Array]:
     """A smooth offset of the measured tip from the path, as a function of arclength, from the lateral residual.
 
@@ -195,6 +196,11 @@ def estimate_path_offset(
         Knot spacing (m), the offset's scale (m), the lateral noise per bin (m), the bin length (m). The
         defaults were chosen on the shared simulated worlds (hp6glue.sim.worlds 0-6, a model): the hand's
         sideways wander (2 mm, 0.1-0.8 Hz) is what limits the estimate.
+    period : float, optional
+        A closed bead's length (m): the spline is then periodic, so the offset where the bead ends is the one
+        where it starts (the same place under a static field). Without it the along-path component past the
+        last corner is only extrapolated: on the shared worlds that made a spurious ~1 mm shift at the bead's
+        end even with a tracker of white noise only, and the speed ramp there was read 10-20 % slow.
 
     Returns
     -------
@@ -207,17 +213,32 @@ def estimate_path_offset(
     sb = (np.bincount(b, s) / np.maximum(cnt, 1))[ok]
     lb = (np.bincount(b, lateral) / np.maximum(cnt, 1))[ok]
     Jb = np.stack([np.bincount(b, side[:, c]) / np.maximum(cnt, 1) for c in range(3)], axis=1)[ok]
-    t0 = float(sb[0]) - spacing
-    n = math.ceil((float(sb[-1]) - t0) / spacing) + 3
-    k, B = _bspline_basis(sb, t0, spacing, n)
-    cols = ((k[:, None] + np.arange(4))[:, :, None] * 3 + np.arange(3)).reshape(len(sb), 12)
+    if period is None:
+        t0 = float(sb[0]) - spacing
+        n = math.ceil((float(sb[-1]) - t0) / spacing) + 3
+
+        def basis(x: Array) -> tuple[NDArray[np.intp], Array]:
+            k, B = _bspline_basis(x, t0, spacing, n)
+            return k[:, None] + np.arange(4), B
+
+        D = np.diff(np.eye(n), 2, axis=0)
+    else:
+        n = max(4, round(period / spacing))
+
+        def basis(x: Array) -> tuple[NDArray[np.intp], Array]:
+            # the same cubic pieces on a ring of n knots: the last basis functions wrap onto the first
+            k, B = _bspline_basis(np.mod(x, period), 0.0, period / n, n + 3)
+            return np.mod(k[:, None] + np.arange(4), n), B
+
+        D = np.roll(np.eye(n), -1, axis=1) - 2 * np.eye(n) + np.roll(np.eye(n), 1, axis=1)
+    idx, B = basis(sb)
+    cols = (idx[:, :, None] * 3 + np.arange(3)).reshape(len(sb), 12)
     A = (B[:, :, None] * Jb[:, None, :]).reshape(len(sb), 12)
-    D = np.diff(np.eye(n), 2, axis=0)
     H = np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
     g = np.zeros(3 * n)
     np.add.at(H, (cols[:, :, None], cols[:, None, :]), A[:, :, None] * A[:, None, :] / noise**2)
     np.add.at(g, cols, A * (lb / noise**2)[:, None])
     x = np.linalg.solve(H, g).reshape(n, 3)
-    kk, BB = _bspline_basis(s, t0, spacing, n)
-    off = np.einsum("nj,njc->nc", BB, x[kk[:, None] + np.arange(4)])
+    kk, BB = basis(s)
+    off = np.einsum("nj,njc->nc", BB, x[kk])
     return off, x

@@ -52,6 +52,12 @@ if TYPE_CHECKING:
 #: the waypoints are cut within this fraction of the cell's path position and angle tolerances, so the
 #: written program keeps a margin to the bounds the checks apply
 TOLERANCE_MARGIN = 0.9
+#: the waypoints' MOVL stays within this of the demonstrated orientation (rad), or within the cell's angle
+#: tolerance times the margin when that is tighter: a fidelity budget, not the check's bound. At the check's
+#: 0.9 deg the slerps between waypoints added 0.4 deg RMS to the orientation in quadrature (benchmarks/
+#: fidelity_budget.py on the shared worlds), more than the pipeline's whole 0.3 deg share; at 0.5 deg 0.2 deg,
+#: for ~15 % more waypoints
+WAYPOINT_ANGLE_TOL = math.radians(0.5)
 #: a closed bead's demonstration may overlap its start by this fraction of its length before it is trimmed
 CLOSED_OVERLAP = 1.05
 
@@ -380,12 +386,13 @@ def bead_waypoints(
     must = [int(np.argmin(np.abs(grid - b))) for b in bead.bounds]
     must += [k for k, moved in ((on_k, io.on_lead < 0), (off_k, io.off_lag < 0)) if moved]
     P, R = bead.P, bead.R
+    ang_tol = min(lim.path_angle_tol * TOLERANCE_MARGIN, WAYPOINT_ANGLE_TOL)
     keep = reduce_waypoints(
         P,
         R,
         v,
         pos_tol=lim.path_position_tol * TOLERANCE_MARGIN,
-        ang_tol=lim.path_angle_tol * TOLERANCE_MARGIN,
+        ang_tol=ang_tol,
         speed_tol=speed_tol,
         must_keep=must,
     )
@@ -393,7 +400,7 @@ def bead_waypoints(
     seg_v = [_segment_speed(P, v, int(i), int(j)) for i, j in itertools.pairwise(keep)]
     T_bead = bead.T[keep].copy()
     if proc.fit_waypoint_orientations:
-        T_bead[:, :3, :3] = fit_waypoint_orientations(P, R, keep, lim.path_angle_tol * TOLERANCE_MARGIN)
+        T_bead[:, :3, :3] = fit_waypoint_orientations(P, R, keep, ang_tol)
     # approach and retract: back along the first and last waypoints' tool axis (tool z into the glass)
     T_app, T_ret = T_bead[0].copy(), T_bead[-1].copy()
     T_app[:3, 3] -= proc.approach_height * T_app[:3, 2]
