@@ -174,7 +174,8 @@ def simulate_demonstration(
     gun = gun_motion(P, Nrm, closed, sk, rate_hz, rng)
     # marker poses in the source frame (and the static reference sensor's, when there is one)
     T_SM = frames.compose(T_SW, gun.T_work_tip, frames.invert(T_MT))
-    true_p, true_q, sensors = [T_SM[:, :3, 3]], [frames.matrix_to_quat(T_SM[:, :3, :3])], (1,)
+    true_p, true_q = [T_SM[:, :3, 3]], [frames.matrix_to_quat(T_SM[:, :3, :3])]
+    sensors: tuple[int, ...] = (1,)
     if T_source_reference is not None:
         T_ref = np.asarray(T_source_reference, dtype=np.float64)
         true_p.append(np.repeat(T_ref[None, :3, 3], len(gun.t), 0))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,7 +27,12 @@ from .worker import PHASE_TRAVEL, SkillModel, _rot
 
 #: format name -> file suffix written by :meth:`SimulatedRecording.write`
 FORMATS = {"csv": ".csv", "corpus": ".corpus.csv", "bin": ".bin", "ascii": ".txt"}
-_WRITERS = {"csv": write_fieldtrip_csv, "corpus": write_corpus_csv, "bin": write_binary, "ascii": write_ascii}
+_WRITERS: dict[str, Callable[..., Any]] = {
+    "csv": write_fieldtrip_csv,
+    "corpus": write_corpus_csv,
+    "bin": write_binary,
+    "ascii": write_ascii,
+}
 _TRUTH_ARRAYS = (
     "t",
     "tip_position",
@@ -130,9 +135,9 @@ class SimulatedRecording:
         out["truth_npz"], out["truth_json"] = npz, js
         return out
 
-    def _truth_arrays(self) -> dict[str, NDArray[Any]]:
+    def _truth_arrays(self) -> dict[str, Any]:
         """The arrays of ``<stem>.truth.npz``: the truth per device frame and the reported frames."""
-        arrays = {k: getattr(self, k) for k in _TRUTH_ARRAYS}
+        arrays: dict[str, Any] = {k: getattr(self, k) for k in _TRUTH_ARRAYS}
         arrays.update(
             reported_frame=self.reported.frame,
             reported_position=self.reported.position,

@@ -156,7 +156,7 @@ def tracker_readings(
     for start in rng.integers(1, max(F - 1, 2), n_drop):
         keep[start : start + rng.integers(1, tr.dropout_max_frames + 1)] = False
     keep[0] = keep[-1] = True
-    repeat = (rng.random(F) < tr.repeat_fraction).astype(np.int64)
+    repeat = np.asarray(rng.random(F) < tr.repeat_fraction, dtype=np.int64)
     kf = np.flatnonzero(keep)
     rep = TrackerFrames(
         frame=kf.astype(np.int64),
