@@ -1,12 +1,26 @@
 """Registration of the demonstration on the CAD path: ``T_work_source`` estimated from the tip trajectory
 alone (:func:`register_demonstration`, the automatic registration) or given by a calibration (its z-bias model
-fitted), and the fit scored against the path."""
+fitted), and the fit scored against the path.
+
+The automatic registration's model is ``p_source = T_source_work @ c + e_z * b(p_sensor)``: the tip lies on
+the CAD path ``c`` (with the worker's lateral wander as noise), and the tracker adds a smooth bias ``b`` along
+its z axis that grows with the source-sensor distance (no constant term: the error vanishes at the source). It
+runs in steps: the valid samples (:func:`_samples`); a global rigid search from principal-axes candidates
+(:func:`_global_starts`) and its refinement (:func:`_refine_rigid`); the z bias on the samples on the path,
+for each saturation distance (:func:`_fit_saturation`); every z-error shape of :data:`Z_MODELS`
+(:func:`_fit_z_models`), whose medoid pose is kept with the spread as uncertainty
+(:func:`_medoid_registration`); and the score against the path (:func:`_score_registration`). The fits are
+iteratively re-associated point-to-curve least squares with a robust loss; the z residual is weighted by
+``z_weight`` (the tracker's z is trusted far less than its x/y).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,6 +74,216 @@ def _initial_candidates(p_src: Array, cloud: Array) -> list[Array]:
     return out
 
 
+@dataclass(frozen=True)
+class _Samples:
+    """The demonstration's valid samples, the moving subsample the fits use, and the path as a point cloud.
+
+    ``t`` (N,) s; ``p``, ``ps`` (N, 3) tip and sensor positions (m, source frame); ``dist`` (N,) the sensor's
+    distance from the source; ``idx`` (M,) the subsample; ``cloud``, ``cloud_t`` (K, 3) path points (with the
+    stand-off) and unit tangents (work frame)."""
+
+    t: Array
+    p: Array
+    ps: Array
+    dist: Array
+    idx: NDArray[np.intp]
+    cloud: Array
+    cloud_t: Array
+
+
+def _samples(
+    t: Array,
+    p_source: Array,
+    p_sensor: Array | None,
+    paths: Sequence[DensePath],
+    standoff: float,
+    max_samples: int,
+) -> _Samples:
+    """The finite samples (at least 20), subsampled by travelled distance, and the path cloud."""
+    t = np.asarray(t, dtype=np.float64)
+    p = np.asarray(p_source, dtype=np.float64)
+    ps = p if p_sensor is None else np.asarray(p_sensor, dtype=np.float64)
+    ok = np.isfinite(p).all(axis=1) & np.isfinite(ps).all(axis=1)
+    t, p, ps = t[ok], p[ok], ps[ok]
+    dist = np.linalg.norm(ps, axis=1)
+    if len(p) < 20:
+        raise ValidationError(f"registration: only {len(p)} valid samples in the demonstration")
+    cloud, cloud_t = _path_cloud(paths, 0.002, standoff)
+    idx = _moving_subsample(t, p, 0.001, max_samples)
+    return _Samples(t, p, ps, dist, idx, cloud, cloud_t)
+
+
+def _global_starts(S: _Samples, T_work_source_init: Array | None) -> list[Array]:
+    """Global search: a rigid fit (no bias) from each principal-axes candidate (and the initial guess, when
+    given: a nominal source pose may be wrong) on a small subsample; the distinct poses (0.2 rad apart) that
+    fit within twice the best cost, best first."""
+    coarse_idx = S.idx[:: max(1, len(S.idx) // 200)]
+    coarse = _Aligner(S.p[coarse_idx], S.cloud, S.cloud_t, 0.3, (), f_scale=0.02, bias_prior=0.0)
+    guesses = _initial_candidates(S.p[S.idx], S.cloud)
+    if T_work_source_init is not None:
+        guesses.insert(0, np.asarray(np.linalg.inv(T_work_source_init), dtype=np.float64))
+    found = sorted((coarse.solve(_x_from_T(T0, 0), iterations=3)[::-1] for T0 in guesses), key=lambda r: r[0])
+    starts: list[Array] = []
+    for cost, x in found:
+        if cost > 2.0 * found[0][0] + 1e-12:
+            break
+        if all(
+            (Rotation.from_rotvec(x[:3]).inv() * Rotation.from_rotvec(y[:3])).magnitude() > 0.2
+            for y in starts
+        ):
+            starts.append(x)
+    return starts
+
+
+def _refine_rigid(S: _Samples, starts: Sequence[Array], paths: Sequence[DensePath]) -> Array:
+    """Each start (at most 3) refined rigidly with a moderate z weight; the best, with a symmetry tie-break: a
+    symmetric outline fits equally well after a half turn, so among near-equal fits the one where the
+    demonstration starts nearest the path's start (the bead start the CAD stage chose)."""
+    rigid = _Aligner(S.p[S.idx], S.cloud, S.cloud_t, 0.3, (), f_scale=0.01, bias_prior=0.0)
+    refined = []
+    for x0 in starts[:3]:
+        x, cost = rigid.solve(x0, iterations=8)
+        refined.append((cost, x))
+    refined.sort(key=lambda r: r[0])
+    near = [r for r in refined if r[0] <= 1.2 * refined[0][0] + 1e-12]
+    if len(near) > 1:
+        near.sort(key=lambda r: _start_distance(rigid, r[1], S.p[S.idx], paths))
+    return near[0][1]
+
+
+@dataclass(frozen=True)
+class _BiasOptions:
+    """How the z bias is fitted: the z residual's weight, the bias powers, the inlier distance (m)."""
+
+    z_weight: float
+    bias_powers: tuple[int, ...]
+    inlier_distance: float
+
+
+def _bias_aligner(
+    S: _Samples,
+    samples: slice | NDArray[np.bool_],
+    distance: Array,
+    o: _BiasOptions,
+    bias_prior: float = 1e-6,
+) -> _Aligner:
+    """The z-bias aligner on the selected samples, with the sensor distances ``distance`` (saturated)."""
+    return _Aligner(
+        S.p[S.idx][samples],
+        S.cloud,
+        S.cloud_t,
+        o.z_weight,
+        o.bias_powers,
+        f_scale=0.005,
+        bias_prior=bias_prior,
+        distance=distance[S.idx][samples],
+    )
+
+
+def _trimmed_fit(
+    S: _Samples, paths: Sequence[DensePath], x_rigid: Array, d_sat: Array, o: _BiasOptions
+) -> tuple[Array, NDArray[np.bool_]]:
+    """The pose and bias fitted on the samples that lie on the path (the approach and lead-out above the glass
+    would pull the height): trimmed by lateral distance and height, twice. Returns x and the samples kept."""
+    al = _bias_aligner(S, slice(None), d_sat, o)
+    xs = x_rigid
+    inl = np.ones(len(S.idx), bool)
+    for _ in range(2):
+        R, tr, bias = al.unpack(xs)
+        pw = (al.corrected(bias) - tr) @ R
+        _, _, lat, hgt = _lateral(paths, pw)
+        h0 = np.median(hgt)
+        mad = 1.4826 * np.median(np.abs(hgt - h0)) + 1e-4
+        inl = (np.abs(lat) < o.inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
+        if inl.sum() < 20:
+            break
+        sub = _bias_aligner(S, inl, d_sat, o)
+        xs, _ = sub.solve(xs, iterations=10)
+    return xs, inl
+
+
+def _fit_saturation(
+    S: _Samples, paths: Sequence[DensePath], x_rigid: Array, bias_saturation: Sequence[float], o: _BiasOptions
+) -> tuple[Array, float, NDArray[np.bool_]]:
+    """The bias may saturate with the distance (the paper: "reaching 60 mm"): each saturation distance is
+    fitted, and the best robust fit on a common set of samples (the first one's trimmed samples) wins.
+    Returns its x, its saturation distance (m) and the common samples; refuses fewer than 6 of them."""
+    best: tuple[float, Array, float] | None = None
+    common: NDArray[np.bool_] | None = None
+    x_first = x_rigid
+    for sat in bias_saturation:
+        d_sat = np.minimum(S.dist, sat)
+        if common is None:
+            x_first, common = _trimmed_fit(S, paths, x_rigid, d_sat, o)
+            xs = x_first
+        else:
+            # the other saturation distances: on the same trimmed samples, from the first fit
+            xs, _ = _bias_aligner(S, common, d_sat, o).solve(x_first, iterations=6)
+        score = _bias_aligner(S, common, d_sat, o, bias_prior=0.0).step(xs)[1]
+        if best is None or score < best[0]:
+            best = (score, xs, float(sat))
+    assert best is not None and common is not None
+    if common.sum() < 6:  # nothing left near the path: refuse, rather than fit an empty set
+        raise ValidationError(
+            f"the demonstration does not follow the bead path: {common.sum()} of {len(S.idx)} samples "
+            "lie near it after the rigid fit"
+        )
+    return best[1], best[2], common
+
+
+@dataclass(frozen=True)
+class _ZFit:
+    """One z-error model fitted: its name, the solution x, its aligner and robust residual RMS (m)."""
+
+    name: str
+    x: Array
+    aligner: _Aligner
+    rms: float
+
+
+def _fit_z_models(
+    S: _Samples, common: NDArray[np.bool_], x_start: Array, z_models: Sequence[str], saturation: float,
+    z_weight: float, prior: Any,
+) -> list[_ZFit]:  # fmt: skip
+    """Each model of ``z_models`` fitted on the trimmed samples from the saturation fit's pose, with the pose
+    prior (None: none)."""
+    fits = []
+    for name in z_models:
+        basis = z_basis(name, S.ps, saturation)
+        al = _Aligner(S.p[S.idx][common], S.cloud, S.cloud_t, z_weight, (), 0.005, 1e-6, basis=basis[S.idx][common],
+                      prior=prior)  # fmt: skip
+        x0 = np.concatenate([x_start[:6], np.zeros(basis.shape[1])])
+        xm, _ = al.solve(x0, iterations=6)
+        e = al.linearize(xm)[0]
+        rms = float(np.sqrt(np.mean(np.minimum(np.sum(e**2, axis=1), (3 * al.f_scale) ** 2))))
+        fits.append(_ZFit(name, xm, al, rms))
+    return fits
+
+
+def _medoid_registration(
+    fits: Sequence[_ZFit], saturation: float, samples: int, axis_tol: float, unmodelled_xy: float
+) -> Registration:
+    """The z models' fits differ too little to choose among them (the hand's wander dominates the residual), so
+    the pose is the medoid of theirs (robust to one shape that trades z for tilt), and how far the others tilt
+    it is part of its uncertainty."""
+    T_fits = [_T_ws_of(f.x) for f in fits]
+    spread = [float(sum(np.linalg.norm(_xi(Ta, Tb)[:3]) for Tb in T_fits)) for Ta in T_fits]
+    k = int(np.argmin(spread))
+    f = fits[k]
+    reg = Registration(
+        T_fits[k],
+        "automatic",
+        z_model=f.name,
+        z_coefficients=tuple(map(float, f.x[6:])),
+        z_bias_saturation=saturation,
+        samples=samples,
+        axis_tol=axis_tol,
+    )
+    cov = _pose_covariance(f.aligner, f.x)
+    return _with_uncertainty(reg, cov, [(g.name, T_g, g.rms) for g, T_g in zip(fits, T_fits, strict=True)],
+                             unmodelled_xy)  # fmt: skip
+
+
 def register_demonstration(
     t: Array,
     p_source: Array,
@@ -81,21 +305,14 @@ def register_demonstration(
     axis_tol: float = math.radians(0.5),
     unmodelled_xy: float = 0.003,
 ) -> Registration:
-    """Estimate ``T_work_source`` from the tip trajectory alone (automatic registration), with its uncertainty.
-
-    The model is ``p_source = T_source_work @ c + e_z * b(|p_source|)``: the tip lies on the CAD path
-    ``c`` (with the worker's lateral wander as noise), and the tracker adds a smooth bias ``b`` along its
-    z axis that grows with the source-sensor distance (``b(d) = sum c_k d**k``, no constant term: the error
-    vanishes at the source). The pose and the bias are found by iteratively re-associated point-to-curve
-    least squares with a soft-L1 loss; the z residual is weighted by ``z_weight`` (the tracker's z is
-    trusted far less than its x/y).
+    """Estimate ``T_work_source`` from the tip trajectory alone (automatic registration), with its uncertainty
+    (the model and its steps: this module's docstring). Raises ValidationError when the demonstration does not
+    follow the path (residual, inliers or coverage out of bounds).
 
     Parameters
     ----------
-    t : ndarray (N,)
-        Sample times (s).
-    p_source : ndarray (N, 3)
-        Tip positions in the source frame (m).
+    t, p_source : ndarray (N,) and (N, 3)
+        Sample times (s) and tip positions in the source frame (m).
     paths : sequence of DensePath
         The bead paths in the work frame.
     T_work_source_init : ndarray (4, 4), optional
@@ -106,180 +323,43 @@ def register_demonstration(
         ``(2,)``: the z models below; ``()``: no z-bias model at all (``"none"``).
     max_samples : int
         Samples used (spread evenly over the travelled distance).
-    inlier_distance : float
-        Lateral distance (m) within which a sample counts as following the path.
-    max_residual_xy : float
-        Largest accepted RMS lateral residual (m) of the inliers.
-    min_coverage : float
-        Smallest accepted fraction of the path covered by inliers.
+    inlier_distance, max_residual_xy, min_coverage : float
+        Lateral distance (m) within which a sample follows the path; the largest accepted RMS lateral residual
+        (m) of those samples; the smallest accepted fraction of the path they cover.
     standoff : float
         Height (m) of the nozzle tip above the bead line while gluing.
     p_sensor : ndarray (N, 3), optional
-        Sensor (marker) positions in the source frame: the z error grows with their distance from the
-        source (default: the tip positions).
+        Sensor positions (source frame): the z error grows with their distance (default: the tip positions).
     bias_saturation : sequence of float
         Candidate distances (m) beyond which the z bias stops growing (``inf``: never); the best fit wins.
     z_models : sequence of str
-        The z-error shapes compared (:data:`Z_MODELS`): the medoid of their poses is used; the tilt between
-        it and the others is part of the reported uncertainty. A tilt of the source about an
-        axis in the glass plane and a z error that varies across the glass look alike, so the tilt is only as
-        well known as the z error's shape.
+        The z-error shapes compared (:data:`Z_MODELS`): the medoid of their poses is used, the tilt between it
+        and the others is part of the uncertainty (a source tilted about an axis in the glass plane and a z
+        error that varies across the glass look alike: the tilt is only as well known as the error's shape).
     prior_T_work_source, prior_covariance : ndarray (4, 4) and (6, 6), optional
-        A Gaussian prior on the pose, e.g. from a tracker field calibration: ``T_work_source = exp(xi) T``
-        with ``xi`` (work-frame rotation vector rad, translation m) of that covariance. The registration then
-        only refines within it, and its covariance includes it.
+        A Gaussian prior on the pose (e.g. a tracker field calibration's): ``T_work_source = exp(xi) T``, ``xi``
+        (work-frame rotation vector rad, translation m) of that covariance; the fit refines within it.
     axis_tol : float
-        Bound (rad) on how far the registration's uncertainty may tilt the nozzle axis before it is flagged
-        (:attr:`Registration.flagged`).
+        Bound (rad) on the nozzle-axis tilt the uncertainty may cause (:attr:`Registration.flagged`).
     unmodelled_xy : float
-        Standard deviation (m) of the tracker's x/y distortion averaged over the glass, which no fit can tell
-        from a shifted source (a model: issue 14's fields reach 5 mm); part of the translation uncertainty.
-
-    Raises
-    ------
-    ValidationError
-        When the demonstration does not follow the path (residual, inliers or coverage out of bounds).
+        Standard deviation (m) of the tracker's x/y distortion over the glass, which no fit can tell from a
+        shifted source (issue 14's fields reach 5 mm); part of the translation uncertainty.
     """
     if tuple(bias_powers) not in ((), (2,)):
         raise ValueError(
             f"bias_powers must be (2,) or (), got {tuple(bias_powers)}: use z_models for other shapes"
         )
-    t = np.asarray(t, dtype=np.float64)
-    p = np.asarray(p_source, dtype=np.float64)
-    ps = p if p_sensor is None else np.asarray(p_sensor, dtype=np.float64)
-    ok = np.isfinite(p).all(axis=1) & np.isfinite(ps).all(axis=1)
-    t, p, ps = t[ok], p[ok], ps[ok]
-    dist = np.linalg.norm(ps, axis=1)
-    if len(p) < 20:
-        raise ValidationError(f"registration: only {len(p)} valid samples in the demonstration")
-    cloud, cloud_t = _path_cloud(paths, 0.002, standoff)
-    idx = _moving_subsample(t, p, 0.001, max_samples)
-    nb = len(tuple(bias_powers))
-    rigid = _Aligner(p[idx], cloud, cloud_t, 0.3, (), f_scale=0.01, bias_prior=0.0)
-    # Global search: a rigid fit (no bias) from each principal-axes candidate (and the initial guess, when
-    # given: a nominal source pose may be wrong) on a small subsample.
-    coarse_idx = idx[:: max(1, len(idx) // 200)]
-    coarse = _Aligner(p[coarse_idx], cloud, cloud_t, 0.3, (), f_scale=0.02, bias_prior=0.0)
-    guesses = _initial_candidates(p[idx], cloud)
-    if T_work_source_init is not None:
-        guesses.insert(0, np.asarray(np.linalg.inv(T_work_source_init), dtype=np.float64))
-    found = sorted((coarse.solve(_x_from_T(T0, 0), iterations=3)[::-1] for T0 in guesses), key=lambda r: r[0])
-    starts: list[Array] = []
-    for cost, x in found:
-        if cost > 2.0 * found[0][0] + 1e-12:
-            break
-        if all(
-            (Rotation.from_rotvec(x[:3]).inv() * Rotation.from_rotvec(y[:3])).magnitude() > 0.2
-            for y in starts
-        ):
-            starts.append(x)
-    # Refine each start rigidly with a moderate z weight; keep the best (with a symmetry tie-break).
-    refined = []
-    for x0 in starts[:3]:
-        x, cost = rigid.solve(x0, iterations=8)
-        refined.append((cost, x))
-    refined.sort(key=lambda r: r[0])
-    # A symmetric outline fits equally well after a half turn: among near-equal fits, take the one where
-    # the demonstration starts nearest the path's start (the bead start the CAD stage chose).
-    near = [r for r in refined if r[0] <= 1.2 * refined[0][0] + 1e-12]
-    if len(near) > 1:
-        near.sort(key=lambda r: _start_distance(rigid, r[1], p[idx], paths))
-    x = np.concatenate([near[0][1], np.zeros(nb)])
-    # Then with the z-bias model and the small z weight, on the samples that lie on the path (the approach
-    # and lead-out above the glass would pull the height): trimmed, twice. The bias may saturate with the
-    # distance (the paper: "reaching 60 mm"): each saturation distance is fitted, the best robust fit on a
-    # common set of samples wins.
-    everything = slice(None)
-
-    def aligner(samples, distance: Array, bias_prior: float = 1e-6) -> _Aligner:
-        """The z-bias aligner on the selected samples, with the sensor distances ``distance`` (saturated)."""
-        return _Aligner(
-            p[idx][samples],
-            cloud,
-            cloud_t,
-            z_weight,
-            bias_powers,
-            f_scale=0.005,
-            bias_prior=bias_prior,
-            distance=distance[idx][samples],
-        )
-
-    x_rigid = x
-    best: tuple[float, Array, float] | None = None
-    common: NDArray[np.bool_] | None = None
-    x_first = x_rigid
-    for sat in bias_saturation:
-        d_sat = np.minimum(dist, sat)
-        if common is None:
-            al = aligner(everything, d_sat)
-            xs = x_rigid
-            inl = np.ones(len(idx), bool)
-            for _ in range(2):
-                R, tr, bias = al.unpack(xs)
-                pw = (al.corrected(bias) - tr) @ R
-                _, _, lat, hgt = _lateral(paths, pw)
-                h0 = np.median(hgt)
-                mad = 1.4826 * np.median(np.abs(hgt - h0)) + 1e-4
-                inl = (np.abs(lat) < inlier_distance) & (np.abs(hgt - h0) < max(3 * mad, 0.005))
-                if inl.sum() < 20:
-                    break
-                sub = aligner(inl, d_sat)
-                xs, _ = sub.solve(xs, iterations=10)
-            common = inl
-            x_first = xs
-        else:
-            # the other saturation distances: on the same trimmed samples, from the first fit
-            sub = aligner(common, d_sat)
-            xs, _ = sub.solve(x_first, iterations=6)
-        judge = aligner(common, d_sat, bias_prior=0.0)
-        score = judge.step(xs)[1]
-        if best is None or score < best[0]:
-            best = (score, xs, float(sat))
-    assert best is not None and common is not None
-    saturation = best[2]
-    if len(p[idx][common]) < 6:  # nothing left near the path: refuse, rather than fit an empty set
-        raise ValidationError(
-            f"the demonstration does not follow the bead path: {len(p[idx][common])} of {len(idx)} samples "
-            "lie near it after the rigid fit"
-        )
-    # No single shape of the z error is assumed: each model of z_models is fitted on the trimmed samples. Their
-    # fits differ too little to choose among them (the hand's wander dominates the residual), so the pose is
-    # the medoid of theirs (robust to one shape that trades z for tilt) and how far the others tilt it is part
-    # of its uncertainty.
-    if not tuple(bias_powers):
-        z_models = ("none",)  # no bias model, as asked
-    prior_fn = _pose_prior(prior_T_work_source, prior_covariance)
-    fits = []
-    for name in z_models:
-        basis = z_basis(name, ps, saturation)
-        al = _Aligner(p[idx][common], cloud, cloud_t, z_weight, (), 0.005, 1e-6, basis=basis[idx][common],
-                      prior=prior_fn)  # fmt: skip
-        x0 = np.concatenate([best[1][:6], np.zeros(basis.shape[1])])
-        xm, _ = al.solve(x0, iterations=6)
-        e = al.linearize(xm)[0]
-        rms = float(np.sqrt(np.mean(np.minimum(np.sum(e**2, axis=1), (3 * al.f_scale) ** 2))))
-        fits.append((name, xm, al, rms, basis))
-    T_fits = [_T_ws_of(f[1]) for f in fits]
-    spread = [float(sum(np.linalg.norm(_xi(Ta, Tb)[:3]) for Tb in T_fits)) for Ta in T_fits]
-    name, x, al, _, basis = fits[int(np.argmin(spread))]
-    R, tr, bias = al.unpack(x)
-    T_sw = np.eye(4)
-    T_sw[:3, :3] = R
-    T_sw[:3, 3] = tr
-    T_ws = np.asarray(np.linalg.inv(T_sw), dtype=np.float64)
-    cov = _pose_covariance(al, x)
-    reg = Registration(
-        T_ws,
-        "automatic",
-        z_model=name,
-        z_coefficients=tuple(map(float, bias)),
-        z_bias_saturation=saturation,
-        samples=len(idx),
-        axis_tol=axis_tol,
-    )
-    reg = _with_uncertainty(reg, cov, [(f[0], _T_ws_of(f[1]), f[3]) for f in fits], unmodelled_xy)
+    S = _samples(t, p_source, p_sensor, paths, standoff, max_samples)
+    x_rigid = np.concatenate([_refine_rigid(S, _global_starts(S, T_work_source_init), paths),
+                              np.zeros(len(tuple(bias_powers)))])  # fmt: skip
+    o = _BiasOptions(z_weight, tuple(bias_powers), inlier_distance)
+    x_bias, saturation, common = _fit_saturation(S, paths, x_rigid, bias_saturation, o)
+    prior = _pose_prior(prior_T_work_source, prior_covariance)
+    models = tuple(z_models) if tuple(bias_powers) else ("none",)  # no bias model, as asked
+    fits = _fit_z_models(S, common, x_bias, models, saturation, z_weight, prior)
+    reg = _medoid_registration(fits, saturation, len(S.idx), axis_tol, unmodelled_xy)
     return _score_registration(
-        reg, p, paths, inlier_distance, max_residual_xy, min_coverage, check=True, p_sensor=ps
+        reg, S.p, paths, inlier_distance, max_residual_xy, min_coverage, check=True, p_sensor=S.ps
     )
 
 

@@ -26,6 +26,74 @@ def _bspline_basis(t: Array, t0: float, spacing: float, n: int) -> tuple[NDArray
     return k, B
 
 
+def _spline_at(t: Array, t0: float, spacing: float, coefficients: Array) -> Array:
+    """A cubic B-spline of vectors (coefficients (K, 3)) at times (N,): (N, 3) (held beyond its span)."""
+    k, B = _bspline_basis(t, t0, spacing, len(coefficients))
+    return np.einsum("nj,njc->nc", B, coefficients[k[:, None] + np.arange(4)])
+
+
+def _bin_means(x: Array, width: float, *values: Array) -> list[Array]:
+    """Means over bins ``width`` long along ``x`` (increasing) of ``x`` and of each of ``values`` ((N,) or
+    (N, C)), the bins without samples left out: the data of a fit as one observation per bin."""
+    b = np.floor((x - x[0]) / width).astype(np.intp)
+    cnt = np.bincount(b)
+    ok = cnt > 0
+
+    def mean(v: Array) -> Array:
+        if v.ndim == 1:
+            return (np.bincount(b, v) / np.maximum(cnt, 1))[ok]
+        return np.stack([np.bincount(b, v[:, c]) / np.maximum(cnt, 1) for c in range(v.shape[1])], axis=1)[ok]
+
+    return [mean(v) for v in (x, *values)]
+
+
+@dataclass(frozen=True)
+class _VectorSpline:
+    """The design of ``y = e(x) . J``, ``e`` a cubic B-spline of 3 components on knots ``t0 + k spacing`` (n of
+    them): per observation the 12 columns of its coefficients it touches (M, 12) and their factors (M, 12)."""
+
+    t0: float
+    n: int
+    cols: NDArray[np.intp]
+    A: Array
+
+
+def _vector_spline(x: Array, J: Array, spacing: float) -> _VectorSpline:
+    """The design of a vector spline observed along ``J`` (M, 3) at ``x`` (M,), its knots covering x."""
+    t0 = float(x[0]) - spacing
+    n = math.ceil((float(x[-1]) - t0) / spacing) + 3
+    k, B = _bspline_basis(x, t0, spacing, n)
+    cols = ((k[:, None] + np.arange(4))[:, :, None] * 3 + np.arange(3)).reshape(len(x), 12)
+    A = (B[:, :, None] * J[:, None, :]).reshape(len(x), 12)
+    return _VectorSpline(t0, n, cols, A)
+
+
+def _spline_ridge(n: int, prior: float) -> Array:
+    """The prior of a vector spline's coefficients (3 n, 3 n): a ridge on them and on their second
+    differences, ``1 / prior**2`` each."""
+    D = np.diff(np.eye(n), 2, axis=0)
+    return np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
+
+
+def _huber_fit(A: Array, cols: NDArray[np.intp], y: Array, P: Array, noise: float, iterations: int) -> Array:
+    """Sparse regularised least squares ``y ~ sum A * x[cols]`` with the prior ``P``, each observation of
+    standard deviation ``noise``, reweighted ``iterations`` times with Huber weights (threshold 2 noise)."""
+    m = len(P)
+    w = np.ones(len(y))
+    x = np.zeros(m)
+    for _ in range(iterations):
+        wa = A * (w / noise**2)[:, None]
+        H = P.copy()
+        g = np.zeros(m)
+        np.add.at(H, (cols[:, :, None], cols[:, None, :]), wa[:, :, None] * A[:, None, :])
+        np.add.at(g, cols, wa * y[:, None])
+        x = np.linalg.solve(H, g)
+        r = y - np.sum(A * x[cols], axis=1)
+        c = 2.0 * noise
+        w = np.where(np.abs(r) <= c, 1.0, c / np.maximum(np.abs(r), 1e-300))
+    return x
+
+
 @dataclass(frozen=True)
 class TiltEstimate:
     """The tracker's slow orientation error seen through the tip's height above the glass, over one bead.
@@ -57,8 +125,7 @@ class TiltEstimate:
 
     def at(self, t: Array) -> Array:
         """Error rotation vectors (N, 3), rad, work frame, at times (N,) s (held beyond the fitted span)."""
-        k, B = _bspline_basis(t, self.t0, self.spacing, len(self.coefficients))
-        return np.einsum("nj,njc->nc", B, self.coefficients[k[:, None] + np.arange(4)])
+        return _spline_at(t, self.t0, self.spacing, self.coefficients)
 
 
 def estimate_tilt_error(
@@ -113,47 +180,25 @@ def estimate_tilt_error(
     TiltEstimate
     """
     t = np.asarray(t, dtype=np.float64)
-    h = np.asarray(height, dtype=np.float64)
-    J = np.asarray(lever_x_normal, dtype=np.float64)
     n_samples = len(t)
+    Z = np.ones((n_samples, 1)) if nuisance is None else np.column_stack([np.ones(n_samples), nuisance])
     # What else moves the height (the hand, the z model) is correlated over a fraction of a second, not white:
     # one observation per bin, so many samples of one slow wobble do not outvote the prior.
-    b = np.floor((t - t[0]) / bin_time).astype(np.intp)
-    cnt = np.bincount(b)
-    ok = cnt > 0
-    t = (np.bincount(b, t) / np.maximum(cnt, 1))[ok]
-    h = (np.bincount(b, h) / np.maximum(cnt, 1))[ok]
-    J = np.stack([np.bincount(b, J[:, c]) / np.maximum(cnt, 1) for c in range(3)], axis=1)[ok]
-    Z = np.ones((n_samples, 1)) if nuisance is None else np.column_stack([np.ones(n_samples), nuisance])
-    Z = np.stack([np.bincount(b, Z[:, c]) / np.maximum(cnt, 1) for c in range(Z.shape[1])], axis=1)[ok]
-    nz = Z.shape[1]
-    t0 = float(t[0]) - spacing
-    n = math.ceil((float(t[-1]) - t0) / spacing) + 3
-    k, B = _bspline_basis(t, t0, spacing, n)
-    m = 3 * n + nz  # spline coefficients, then the offset and the nuisance terms
-    cols = np.concatenate([((k[:, None] + np.arange(4))[:, :, None] * 3 + np.arange(3)).reshape(len(t), 12),
-                           np.broadcast_to(3 * n + np.arange(nz), (len(t), nz))], axis=1)  # fmt: skip
-    A = np.concatenate([(B[:, :, None] * J[:, None, :]).reshape(len(t), 12), Z], axis=1)
-    D = np.diff(np.eye(n), 2, axis=0)
-    P = np.zeros((m, m))
-    P[: 3 * n, : 3 * n] = np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
-    P[3 * n :, 3 * n :] = 1e-12 * np.eye(nz)  # free; a term the data do not vary stays 0
-    w = np.ones(len(t))
-    x = np.zeros(m)
-    for _ in range(iterations):
-        wa = A * (w / noise**2)[:, None]
-        H = P.copy()
-        g = np.zeros(m)
-        np.add.at(H, (cols[:, :, None], cols[:, None, :]), wa[:, :, None] * A[:, None, :])
-        np.add.at(g, cols, wa * h[:, None])
-        x = np.linalg.solve(H, g)
-        r = h - np.sum(A * x[cols], axis=1)
-        c = 2.0 * noise
-        w = np.where(np.abs(r) <= c, 1.0, c / np.maximum(np.abs(r), 1e-300))
+    tb, h, J, Z = _bin_means(t, bin_time, np.asarray(height, dtype=np.float64),
+                             np.asarray(lever_x_normal, dtype=np.float64), Z)  # fmt: skip
+    d = _vector_spline(tb, J, spacing)
+    # spline coefficients, then the offset and the nuisance terms (free; a term the data do not vary stays 0)
+    nz, n = Z.shape[1], d.n
+    cols = np.concatenate([d.cols, np.broadcast_to(3 * n + np.arange(nz), (len(tb), nz))], axis=1)
+    A = np.concatenate([d.A, Z], axis=1)
+    P = np.zeros((3 * n + nz, 3 * n + nz))
+    P[: 3 * n, : 3 * n] = _spline_ridge(n, prior)
+    P[3 * n :, 3 * n :] = 1e-12 * np.eye(nz)
+    x = _huber_fit(A, cols, h, P, noise, iterations)
     tilt = np.sum(A[:, :12] * x[cols[:, :12]], axis=1)
     other = Z @ x[3 * n :]
     return TiltEstimate(
-        t0,
+        d.t0,
         spacing,
         x[: 3 * n].reshape(n, 3),
         float(x[3 * n]),
@@ -201,23 +246,12 @@ def estimate_path_offset(
     (offset (N, 3) m, spline coefficients (K, 3))
     """
     s = np.asarray(s, dtype=np.float64)
-    b = np.floor((s - s[0]) / bin_length).astype(np.intp)
-    cnt = np.bincount(b)
-    ok = cnt > 0
-    sb = (np.bincount(b, s) / np.maximum(cnt, 1))[ok]
-    lb = (np.bincount(b, lateral) / np.maximum(cnt, 1))[ok]
-    Jb = np.stack([np.bincount(b, side[:, c]) / np.maximum(cnt, 1) for c in range(3)], axis=1)[ok]
-    t0 = float(sb[0]) - spacing
-    n = math.ceil((float(sb[-1]) - t0) / spacing) + 3
-    k, B = _bspline_basis(sb, t0, spacing, n)
-    cols = ((k[:, None] + np.arange(4))[:, :, None] * 3 + np.arange(3)).reshape(len(sb), 12)
-    A = (B[:, :, None] * Jb[:, None, :]).reshape(len(sb), 12)
-    D = np.diff(np.eye(n), 2, axis=0)
-    H = np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
+    sb, lb, Jb = _bin_means(s, bin_length, np.asarray(lateral, dtype=np.float64), side)
+    d = _vector_spline(sb, Jb, spacing)
+    cols, A, n = d.cols, d.A, d.n
+    H = _spline_ridge(n, prior)
     g = np.zeros(3 * n)
     np.add.at(H, (cols[:, :, None], cols[:, None, :]), A[:, :, None] * A[:, None, :] / noise**2)
     np.add.at(g, cols, A * (lb / noise**2)[:, None])
     x = np.linalg.solve(H, g).reshape(n, 3)
-    kk, BB = _bspline_basis(s, t0, spacing, n)
-    off = np.einsum("nj,njc->nc", BB, x[kk[:, None] + np.arange(4)])
-    return off, x
+    return _spline_at(s, d.t0, spacing, x), x
