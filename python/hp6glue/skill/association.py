@@ -8,6 +8,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
 from .model import Array, BeadAssociation, DensePath
@@ -58,78 +59,90 @@ def associate(
     t = np.asarray(t, dtype=np.float64)
     bead, s, lat, hgt = _lateral(paths, p_work)
     on = (np.abs(lat) < lateral_tol) & (np.abs(hgt) < height_tol)
-    out = []
     dt_med = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    out = []
     for b, dp in enumerate(paths):
         m = on & (bead == b)
         if m.sum() < 10:
             continue
-        # longest run of on-path samples, tolerating gaps shorter than 0.25 s
-        idx = np.flatnonzero(m)
-        breaks = np.flatnonzero(np.diff(t[idx]) > max(0.25, 5 * dt_med))
-        starts = np.concatenate([[0], breaks + 1])
-        ends = np.concatenate([breaks, [len(idx) - 1]])
-        k = int(np.argmax(t[idx[ends]] - t[idx[starts]]))
-        run = idx[starts[k] : ends[k] + 1]
-        sr = s[run]
-        if dp.closed:
-            sr = np.unwrap(sr, period=dp.length)
-        sr = median_filter(sr, size=5, mode="nearest")
-        rate = _robust_rate(t[run], sr, rate_window)
-        reversed_ = bool(np.sum(rate * np.gradient(t[run])) < 0)
-        if reversed_:
-            sr = dp.length - sr if not dp.closed else -sr
-            rate = -rate
-        s_raw = sr.copy()
-        sr = np.maximum.accumulate(sr)
+        run = _longest_run(np.flatnonzero(m), t, dt_med)
+        sr, s_raw, rate, reversed_ = _progress(t[run], s[run], dp, rate_window)
         moving = rate > min_speed
-        if not moving.any():
+        span = _advancing_span(t[run], moving, sr, min_travel) if moving.any() else None
+        if span is None:
             continue
-        # The bead spans the stretches of motion along the path (stops shorter than 0.2 s merged) that
-        # advance at least 4 * min_travel: noise in a pause, or the lift of the lead-in and lead-out, moves
-        # the projected arclength a little and briefly, never that far.
-        tr_ = t[run]
-        mv = np.flatnonzero(moving)
-        gaps = np.flatnonzero(np.diff(tr_[mv]) > 0.2)
-        a_idx = mv[np.concatenate([[0], gaps + 1])]
-        z_idx = mv[np.concatenate([gaps, [len(mv) - 1]])]
-        adv = sr[z_idx] - sr[a_idx]
-        big = np.flatnonzero(adv >= 4 * min_travel)
-        if not len(big):
-            continue
-        # from the first to the last stretch that really advances; stops between them are pauses
-        first, last = int(a_idx[big[0]]), int(z_idx[big[-1]])
+        first, last = span
         sel = run[first : last + 1]
-        ss = sr[first : last + 1]
-        ss_raw = s_raw[first : last + 1]
+        ss, ss_raw = sr[first : last + 1], s_raw[first : last + 1]
         if dp.closed:
             # start within [-10 mm, L - 10 mm): a worker starting "at" the path start may be just before it
             shift = math.floor((ss[0] + 0.01) / dp.length) * dp.length
             ss, ss_raw = ss - shift, ss_raw - shift
-        # pauses inside the bead: stretches of >= 0.3 s below the speed threshold
-        pauses = []
-        still = ~moving[first : last + 1]
-        if still.any():
-            d = np.diff(np.concatenate([[0], still.astype(int), [0]]))
-            for a, z in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1, strict=True):
-                if t[sel[z]] - t[sel[a]] >= 0.3:
-                    pauses.append((float(t[sel[a]]), float(t[sel[z]])))
+        pauses = _pauses(t[sel], ~moving[first : last + 1])
         out.append(
             BeadAssociation(
-                b,
-                reversed_,
-                sel,
-                ss,
-                float(t[sel[0]]),
-                float(t[sel[-1]]),
-                float(ss[0]),
-                float(ss[-1]),
-                tuple(pauses),
+                b, reversed_, sel, ss, float(t[sel[0]]), float(t[sel[-1]]), float(ss[0]), float(ss[-1]), pauses,
                 ss_raw,
             )
-        )
+        )  # fmt: skip
     out.sort(key=lambda a: a.t_start)
     return out
+
+
+def _longest_run(idx: NDArray[np.intp], t: Array, dt_med: float) -> NDArray[np.intp]:
+    """The longest run (in time) of the on-path samples ``idx``, tolerating gaps shorter than 0.25 s (or five
+    sample intervals)."""
+    breaks = np.flatnonzero(np.diff(t[idx]) > max(0.25, 5 * dt_med))
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [len(idx) - 1]])
+    k = int(np.argmax(t[idx[ends]] - t[idx[starts]]))
+    return idx[starts[k] : ends[k] + 1]
+
+
+def _progress(t: Array, s: Array, dp: DensePath, rate_window: float) -> tuple[Array, Array, Array, bool]:
+    """A run's progress along the path: its arclength unwrapped (closed paths), median-filtered, measured on the
+    reversed path when the run goes against the path, and made monotone; the arclength before that, its rate
+    (m/s) and whether the run was reversed."""
+    sr = s
+    if dp.closed:
+        sr = np.unwrap(sr, period=dp.length)
+    sr = median_filter(sr, size=5, mode="nearest")
+    rate = _robust_rate(t, sr, rate_window)
+    reversed_ = bool(np.sum(rate * np.gradient(t)) < 0)
+    if reversed_:
+        sr = dp.length - sr if not dp.closed else -sr
+        rate = -rate
+    s_raw = sr.copy()
+    return np.maximum.accumulate(sr), s_raw, rate, reversed_
+
+
+def _advancing_span(
+    t: Array, moving: NDArray[np.bool_], sr: Array, min_travel: float
+) -> tuple[int, int] | None:
+    """From the first to the last stretch of motion along the path (stops shorter than 0.2 s merged) that
+    advances at least ``4 * min_travel`` (noise in a pause, or the lift of the lead-in and lead-out, moves the
+    projected arclength a little and briefly, never that far); stops between them are pauses. None: no such
+    stretch."""
+    mv = np.flatnonzero(moving)
+    gaps = np.flatnonzero(np.diff(t[mv]) > 0.2)
+    a_idx = mv[np.concatenate([[0], gaps + 1])]
+    z_idx = mv[np.concatenate([gaps, [len(mv) - 1]])]
+    adv = sr[z_idx] - sr[a_idx]
+    big = np.flatnonzero(adv >= 4 * min_travel)
+    if not len(big):
+        return None
+    return int(a_idx[big[0]]), int(z_idx[big[-1]])
+
+
+def _pauses(t: Array, still: NDArray[np.bool_]) -> tuple[tuple[float, float], ...]:
+    """Pauses inside a bead: stretches of >= 0.3 s of the samples (times ``t``) below the speed threshold."""
+    pauses = []
+    if still.any():
+        d = np.diff(np.concatenate([[0], still.astype(int), [0]]))
+        for a, z in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1, strict=True):
+            if t[z] - t[a] >= 0.3:
+                pauses.append((float(t[a]), float(t[z])))
+    return tuple(pauses)
 
 
 def bead_span_from_trigger(

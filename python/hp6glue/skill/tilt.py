@@ -72,7 +72,7 @@ def _spline_ridge(n: int, prior: float) -> Array:
     """The prior of a vector spline's coefficients (3 n, 3 n): a ridge on them and on their second
     differences, ``1 / prior**2`` each."""
     D = np.diff(np.eye(n), 2, axis=0)
-    return np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
+    return np.asarray(np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2, dtype=np.float64)
 
 
 def _huber_fit(A: Array, cols: NDArray[np.intp], y: Array, P: Array, noise: float, iterations: int) -> Array:
@@ -80,14 +80,14 @@ def _huber_fit(A: Array, cols: NDArray[np.intp], y: Array, P: Array, noise: floa
     standard deviation ``noise``, reweighted ``iterations`` times with Huber weights (threshold 2 noise)."""
     m = len(P)
     w = np.ones(len(y))
-    x = np.zeros(m)
+    x: Array = np.zeros(m)
     for _ in range(iterations):
         wa = A * (w / noise**2)[:, None]
         H = P.copy()
         g = np.zeros(m)
         np.add.at(H, (cols[:, :, None], cols[:, None, :]), wa[:, :, None] * A[:, None, :])
         np.add.at(g, cols, wa * y[:, None])
-        x = np.linalg.solve(H, g)
+        x = np.asarray(np.linalg.solve(H, g), dtype=np.float64)
         r = y - np.sum(A * x[cols], axis=1)
         c = 2.0 * noise
         w = np.where(np.abs(r) <= c, 1.0, c / np.maximum(np.abs(r), 1e-300))
@@ -253,5 +253,5 @@ def estimate_path_offset(
     g = np.zeros(3 * n)
     np.add.at(H, (cols[:, :, None], cols[:, None, :]), A[:, :, None] * A[:, None, :] / noise**2)
     np.add.at(g, cols, A * (lb / noise**2)[:, None])
-    x = np.linalg.solve(H, g).reshape(n, 3)
+    x = np.asarray(np.linalg.solve(H, g), dtype=np.float64).reshape(n, 3)
     return _spline_at(s, d.t0, spacing, x), x
