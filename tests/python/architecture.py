@@ -127,15 +127,6 @@ WHITELIST: dict[Violation, str] = {
     "plain data, to move below the cell (issue 16)",
     Violation("order", "hp6glue.plan", "hp6glue.inform"): "plan.write_program writes the job itself; "
     "the program -> job step moves to inform/from_program.py (issue 16, step 3)",
-    **{
-        Violation("rotation-math", f"hp6glue.skill.{m}", "scipy.spatial.transform"): "SciPy Rotation in "
-        "registration, tilt and waypoint fitting; to move onto frames (one rotation toolkit, issue 16 step 2)"
-        for m in ("aligner", "corrections", "registration", "transfer", "waypoints")
-    },
-    Violation("rotation-math", "hp6glue.skill.waypoints", "_qmul: quaternion product"): "hand-written (x, y, "
-    "z, w) quaternions in the waypoint slerp test; to use frames.quat_* (w, x, y, z)",
-    Violation("rotation-math", "hp6glue.skill.registration", "_initial_candidates: rotation matrix"): "yaw "
-    "steps of the automatic registration's start poses written as Rz matrices; to use frames.rotvec_to_matrix",
     Violation("rotation-math", "hp6glue.plan", "scipy.spatial.transform"): "SciPy Rotation/Slerp in the MOVL "
     "interpolation and fidelity scores; to move onto frames with one MOVL motion model (issue 16 step 2)",
     Violation("order", "hp6glue.capture.simulate", "hp6glue.sim.demonstration"): _SIM_REEXPORT,

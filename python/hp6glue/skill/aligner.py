@@ -9,30 +9,9 @@ from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.spatial.transform import Rotation
 
+from .. import frames
 from .model import Array
-
-
-def _rotvec_matrix(w: Array) -> Array:
-    """Rodrigues: one rotation vector (3,) -> (3, 3) (small and fast: no SciPy object per call)."""
-    a = float(np.linalg.norm(w))
-    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    if a < 1e-12:
-        return np.eye(3) + K
-    return np.eye(3) + math.sin(a) / a * K + (1.0 - math.cos(a)) / (a * a) * (K @ K)
-
-
-def _matrix_rotvec(R: Array) -> Array:
-    """One rotation matrix -> rotation vector (3,), robust near 0 and pi."""
-    c = max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0))
-    a = math.acos(c)
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if a < 1e-6:
-        return 0.5 * v
-    if a > math.pi - 1e-4:
-        return Rotation.from_matrix(R).as_rotvec()
-    return a / (2.0 * math.sin(a)) * v
 
 
 def _skew(v: Array) -> Array:
@@ -88,7 +67,7 @@ class _Aligner:
             self.D = np.zeros((len(self.d), 0))
 
     def unpack(self, x: Array) -> tuple[Array, Array, Array]:
-        return _rotvec_matrix(x[:3]), x[3:6], x[6:]
+        return frames.rotvec_to_matrix(x[:3]), x[3:6], x[6:]
 
     def corrected(self, bias: Array) -> Array:
         q = self.p.copy()
@@ -141,8 +120,8 @@ class _Aligner:
         H[np.diag_indices(n)] *= 1.0 + 1e-9
         delta = np.asarray(-np.linalg.solve(H + 1e-12 * np.eye(n), g), dtype=np.float64)
         R, t, bias = self.unpack(x)
-        R_new = _rotvec_matrix(delta[:3]) @ R
-        x_new = np.concatenate([_matrix_rotvec(R_new), t + delta[3:6], bias + delta[6:]])
+        R_new = frames.rotvec_to_matrix(delta[:3]) @ R
+        x_new = np.concatenate([frames.matrix_to_rotvec(R_new), t + delta[3:6], bias + delta[6:]])
         return x_new, cost
 
     def solve(self, x0: Array, iterations: int) -> tuple[Array, float]:
@@ -159,17 +138,19 @@ class _Aligner:
 
 def _x_from_T(T_source_work: Array, n_bias: int) -> Array:
     return np.concatenate(
-        [Rotation.from_matrix(T_source_work[:3, :3]).as_rotvec(), T_source_work[:3, 3], np.zeros(n_bias)]
+        [frames.matrix_to_rotvec(T_source_work[:3, :3]), T_source_work[:3, 3], np.zeros(n_bias)]
     )
 
 
 def _T_ws_of(x: Array) -> Array:
     T_sw = np.eye(4)
-    T_sw[:3, :3] = _rotvec_matrix(x[:3])
+    T_sw[:3, :3] = frames.rotvec_to_matrix(x[:3])
     T_sw[:3, 3] = x[3:6]
     return np.asarray(np.linalg.inv(T_sw), dtype=np.float64)
 
 
 def _xi(T_ws: Array, T_ref: Array) -> Array:
     """``xi`` (6,) with ``T_ws = exp(xi) T_ref`` to first order: work-frame rotation vector, translation."""
-    return np.concatenate([_matrix_rotvec(T_ws[:3, :3] @ T_ref[:3, :3].T), T_ws[:3, 3] - T_ref[:3, 3]])
+    return np.concatenate(
+        [frames.matrix_to_rotvec(T_ws[:3, :3] @ T_ref[:3, :3].T), T_ws[:3, 3] - T_ref[:3, 3]]
+    )

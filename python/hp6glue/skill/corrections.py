@@ -8,8 +8,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from .. import frames
 from .association import associate
 from .model import Array, BeadAssociation, DensePath
 from .paths import _nearest_normals
@@ -97,10 +97,10 @@ def _remove_tilt_error(
     u = np.cross(lever[w], nn)
     u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
     e = np.sum(e * u, axis=1, keepdims=True) * u
-    fix = Rotation.from_rotvec(-e)
+    fix = frames.rotvec_to_matrix(-e)
     p_new, R_new = p_work.copy(), R_work.copy()
-    R_new[w] = fix.as_matrix() @ R_work[w]
-    p_new[w] = sensor_work[w] + fix.apply(lever[w])
+    R_new[w] = fix @ R_work[w]
+    p_new[w] = sensor_work[w] + np.einsum("nij,nj->ni", fix, lever[w])
     again = {
         a.bead: dataclasses.replace(a, sample_index=w[a.sample_index])
         for a in associate(t[w], p_new[w], paths, min_speed=proc.min_bead_speed)

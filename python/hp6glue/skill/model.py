@@ -405,3 +405,25 @@ class ToolPath:
         if k == KIND_BEAD:
             return f"waypoint {i} (bead {int(self.bead[i])}, s = {self.s[i] * 1e3:.1f} mm)"
         return f"waypoint {i} ({k} of bead {int(self.bead[i])})"
+
+
+@dataclass(frozen=True)
+class WorkSamples:
+    """The demonstration in the work frame, after registration and the tracker-error corrections.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Sample times (s).
+    p_work : ndarray (N, 3)
+        Tip positions (m, work frame).
+    R_work : ndarray (N, 3, 3)
+        Tip orientations in the work frame.
+    assocs : tuple of BeadAssociation
+        The demonstrated beads, in the order they were demonstrated.
+    """
+
+    t: Array
+    p_work: Array
+    R_work: Array
+    assocs: tuple[BeadAssociation, ...]

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
+from .. import frames
 from ..errors import ValidationError
 from .aligner import _Aligner, _T_ws_of, _x_from_T, _xi
 from .model import Z_MODELS, Array, DensePath, Registration, z_basis
@@ -63,8 +63,7 @@ def _initial_candidates(p_src: Array, cloud: Array) -> list[Array]:
     out = []
     for flip in (1.0, -1.0):
         for yaw in np.deg2rad(np.arange(0.0, 360.0, 45.0)):
-            c, s = math.cos(yaw), math.sin(yaw)
-            Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+            Rz = frames.rotvec_to_matrix([0.0, 0.0, yaw])
             F = np.diag([1.0, flip, flip])
             R = Es @ Rz @ F @ Ew.T
             T = np.eye(4)
@@ -128,7 +127,7 @@ def _global_starts(S: _Samples, T_work_source_init: Array | None) -> list[Array]
         if cost > 2.0 * found[0][0] + 1e-12:
             break
         if all(
-            (Rotation.from_rotvec(x[:3]).inv() * Rotation.from_rotvec(y[:3])).magnitude() > 0.2
+            frames.quat_angle(frames.rotvec_to_quat(x[:3]), frames.rotvec_to_quat(y[:3])) > 0.2
             for y in starts
         ):
             starts.append(x)

@@ -11,14 +11,16 @@ from typing import Any
 
 import numpy as np
 
+from .. import frames
 from ..errors import InputError
-from .aligner import _Aligner, _matrix_rotvec, _rotvec_matrix, _T_ws_of, _xi
+from .aligner import _Aligner, _T_ws_of, _xi
 from .model import Array, Registration
 
 
 def _perturbed(x: Array, d: Array) -> Array:
     """x moved by the aligner's step ``d`` (6,): rotation ``exp(d[:3]) R``, translation ``t + d[3:]``."""
-    return np.concatenate([_matrix_rotvec(_rotvec_matrix(d[:3]) @ _rotvec_matrix(x[:3])), x[3:6] + d[3:6]])
+    R = frames.rotvec_to_matrix(d[:3]) @ frames.rotvec_to_matrix(x[:3])
+    return np.concatenate([frames.matrix_to_rotvec(R), x[3:6] + d[3:6]])
 
 
 def _xi_jacobian(x: Array) -> Array:

@@ -4,52 +4,24 @@ profile (:func:`fit_waypoint_orientations`)."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
+from .. import frames
 from .model import Array
 
 
 def _quat_of(R: Array) -> Array:
-    """(K, 3, 3) -> unit quaternions (K, 4) ``(x, y, z, w)``, sign-continuous along the sequence."""
-    q = Rotation.from_matrix(R).as_quat()
-    flip = np.concatenate([[False], np.sum(q[1:] * q[:-1], axis=1) < 0])
-    sign = np.where(np.logical_xor.accumulate(flip), -1.0, 1.0)
-    return q * sign[:, None]
-
-
-def _qmul(a: Array, b: Array) -> Array:
-    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ],
-        axis=-1,
-    )
+    """(K, 3, 3) -> unit quaternions (K, 4) ``(w, x, y, z)``, sign-continuous along the sequence."""
+    return frames.quat_continuous(frames.matrix_to_quat(R))
 
 
 def _slerp_error(Q: Array, i: int, j: int, u: Array) -> Array:
-    """Angle (rad) between slerp(Q[i], Q[j], u) and Q[i+1 : j] (quaternions x, y, z, w)."""
-    qi, qj = Q[i], Q[j]
-    if np.dot(qi, qj) < 0:
-        qj = -qj
-    inv_i = qi * np.array([-1.0, -1.0, -1.0, 1.0])
-    rel = _qmul(inv_i, qj)
-    ang = 2.0 * math.atan2(float(np.linalg.norm(rel[:3])), float(rel[3]))
-    axis = rel[:3] / max(float(np.linalg.norm(rel[:3])), 1e-300)
-    half = 0.5 * ang * u
-    step = np.concatenate([axis[None] * np.sin(half)[:, None], np.cos(half)[:, None]], axis=1)
-    interp = _qmul(np.broadcast_to(qi, step.shape), step)
-    dots = np.abs(np.sum(interp * Q[i + 1 : j], axis=1))
-    return 2.0 * np.arccos(np.clip(dots, -1.0, 1.0))
+    """Angle (rad) between the MOVL's slerp from Q[i] to Q[j] at the travelled fractions ``u`` and Q[i+1 : j]
+    (quaternions w, x, y, z)."""
+    return frames.quat_angle(frames.quat_slerp(Q[i], Q[j], u), Q[i + 1 : j])
 
 
 def _segment_ok(
@@ -168,12 +140,12 @@ def _chord_fractions(P: Array, keep: NDArray[np.intp]) -> tuple[NDArray[np.intp]
     return seg.astype(np.intp), u
 
 
-def _movl_deviation(R_dense: Rotation, R_wp: Rotation, seg: NDArray[np.intp], u: Array) -> Array:
-    """Rotation vectors (K, 3) of ``R_dense * inv(slerp of R_wp)``: what the MOVL misses at each dense point
-    (in the work frame)."""
-    rel = (R_wp[:-1].inv() * R_wp[1:]).as_rotvec()
-    interp = R_wp[seg] * Rotation.from_rotvec(rel[seg] * u[:, None])
-    return (R_dense * interp.inv()).as_rotvec()
+def _movl_deviation(R_dense: Array, R_wp: Array, seg: NDArray[np.intp], u: Array) -> Array:
+    """Rotation vectors (K, 3) of ``R_dense @ inv(slerp of R_wp)``: what the MOVL misses at each dense point
+    (in the work frame); ``R_dense`` (K, 3, 3), waypoint orientations ``R_wp`` (M, 3, 3)."""
+    rel = frames.matrix_to_rotvec(np.swapaxes(R_wp[:-1], 1, 2) @ R_wp[1:])
+    interp = R_wp[seg] @ frames.rotvec_to_matrix(rel[seg] * u[:, None])
+    return frames.matrix_to_rotvec(R_dense @ np.swapaxes(interp, 1, 2))
 
 
 def fit_waypoint_orientations(
@@ -190,10 +162,8 @@ def fit_waypoint_orientations(
 
     Parameters
     ----------
-    P : ndarray (K, 3)
-        Dense target TCP positions (m).
-    R_work_tcp : ndarray (K, 3, 3)
-        Dense target orientations.
+    P, R_work_tcp : ndarray (K, 3) and (K, 3, 3)
+        The dense targets, as for :func:`reduce_waypoints`.
     keep : sequence of int (M,)
         Kept dense indices, increasing, from 0 to K - 1 (:func:`reduce_waypoints`).
     ang_tol : float
@@ -209,11 +179,11 @@ def fit_waypoint_orientations(
     from scipy.linalg import solveh_banded
 
     kept = np.asarray(keep, dtype=np.intp)
-    R_dense = Rotation.from_matrix(np.asarray(R_work_tcp, dtype=np.float64))
+    R_dense = np.asarray(R_work_tcp, dtype=np.float64)
     R_chord = R_dense[kept]
     M = len(kept)
     if M < 2:
-        return R_chord.as_matrix()
+        return R_chord
     seg, u = _chord_fractions(np.asarray(P, dtype=np.float64), kept)
     w0, w1 = 1.0 - u, u
     # normal equations of sum_m |e_m - w0 d_seg - w1 d_seg+1|^2 (banded, upper form), a tiny ridge for
@@ -230,11 +200,11 @@ def fit_waypoint_orientations(
         for c in range(3):
             rhs[:, c] = np.bincount(seg, w0 * e[:, c], M) + np.bincount(seg + 1, w1 * e[:, c], M)
         delta = solveh_banded(ab, rhs)
-        R_wp = Rotation.from_rotvec(delta) * R_wp
+        R_wp = frames.rotvec_to_matrix(delta) @ R_wp
     # keep within the tolerance: scale the total correction back if needed
-    total = (R_wp * R_chord.inv()).as_rotvec()
+    total = frames.matrix_to_rotvec(R_wp @ np.swapaxes(R_chord, 1, 2))
     for scale in (1.0, 0.5, 0.25, 0.0):
-        cand = Rotation.from_rotvec(total * scale) * R_chord
+        cand = frames.rotvec_to_matrix(total * scale) @ R_chord
         if np.linalg.norm(_movl_deviation(R_dense, cand, seg, u), axis=1).max() <= ang_tol:
-            return cand.as_matrix()
-    return R_chord.as_matrix()
+            return cand
+    return R_chord
