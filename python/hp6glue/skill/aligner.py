@@ -4,14 +4,16 @@ to the work-frame path, its pose parameters ``x = (rotvec, t, bias)`` and the wo
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import frames
 from .model import Array
+
+#: a whitened Gaussian prior on the pose: ``x -> (r (6,), G (6, 6))``, cost ``|r|**2 / 2``
+PosePrior = Callable[[Array], tuple[Array, Array]]
 
 
 def _skew(v: Array) -> Array:
@@ -47,7 +49,7 @@ class _Aligner:
         bias_prior: float,
         distance: Array | None = None,
         basis: Array | None = None,
-        prior: Any = None,
+        prior: PosePrior | None = None,
     ) -> None:
         self.p = p_src
         self.d = np.linalg.norm(p_src, axis=1) if distance is None else distance

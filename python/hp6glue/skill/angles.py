@@ -3,10 +3,10 @@ travel, spin) angles in it, ``R_P_T = Ry(travel) @ Rx(work) @ Rz(spin)``."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .. import frames
 from .model import Array
 
 
@@ -33,21 +33,14 @@ def path_frames(tangents: Array, normals: Array) -> Array:
     return np.stack([t, y, z], axis=2)
 
 
-def angles_to_matrix(work: Any, travel: Any, spin: Any) -> Array:
+def angles_to_matrix(work: ArrayLike, travel: ArrayLike, spin: ArrayLike) -> Array:
     """``R_P_T = Ry(travel) @ Rx(work) @ Rz(spin)`` for arrays of angles (rad): (N,) -> (N, 3, 3)."""
     w, tr, sp = (np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in (work, travel, spin))
     w, tr, sp = np.broadcast_arrays(w, tr, sp)
-    cw, sw, ct, st, cs, ss = np.cos(w), np.sin(w), np.cos(tr), np.sin(tr), np.cos(sp), np.sin(sp)
-    one, zero = np.ones_like(w), np.zeros_like(w)
-    Ry = np.stack(
-        [np.stack([ct, zero, st], -1), np.stack([zero, one, zero], -1), np.stack([-st, zero, ct], -1)], -2
-    )
-    Rx = np.stack(
-        [np.stack([one, zero, zero], -1), np.stack([zero, cw, -sw], -1), np.stack([zero, sw, cw], -1)], -2
-    )
-    Rz = np.stack(
-        [np.stack([cs, -ss, zero], -1), np.stack([ss, cs, zero], -1), np.stack([zero, zero, one], -1)], -2
-    )
+    zero = np.zeros_like(w)
+    Ry = frames.rotvec_to_matrix(np.stack([zero, tr, zero], axis=-1))
+    Rx = frames.rotvec_to_matrix(np.stack([w, zero, zero], axis=-1))
+    Rz = frames.rotvec_to_matrix(np.stack([zero, zero, sp], axis=-1))
     return Ry @ Rx @ Rz
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -15,6 +15,9 @@ from .model import Array, BeadAssociation, DensePath
 from .paths import _nearest_normals
 from .tilt import TiltEstimate, estimate_path_offset, estimate_tilt_error
 
+if TYPE_CHECKING:
+    from ..cell import ProcessConfig
+
 
 def _tilt_from_height(
     t: Array,
@@ -22,7 +25,7 @@ def _tilt_from_height(
     lever: Array,
     assocs: Sequence[BeadAssociation],
     paths: Sequence[DensePath],
-    proc: Any,
+    proc: ProcessConfig,
     z_basis: Array | None = None,
 ) -> list[TiltEstimate | None]:
     """:func:`estimate_tilt_error` on each bead's samples (None for a bead too short or without a lever arm),
@@ -36,16 +39,16 @@ def _tilt_from_height(
             continue
         dp = paths[a.bead].reversed() if a.reversed else paths[a.bead]
         pts, _, nn = dp.at(a.s)
-        args = (t[i], np.sum((p_work[i] - pts) * nn, axis=1) - proc.demo_standoff, np.cross(lever[i], nn))
-        kw = {
-            "spacing": proc.tilt_error_time_scale,
-            "prior": proc.tilt_error_prior,
-            "nuisance": None if z_basis is None else z_basis[i],
-        }
-        est = estimate_tilt_error(*args, noise=proc.demo_height_noise, **kw)
+        height = np.sum((p_work[i] - pts) * nn, axis=1) - proc.demo_standoff
+        lever_x_normal = np.cross(lever[i], nn)
+        nuisance = None if z_basis is None else z_basis[i]
+        spacing, prior = proc.tilt_error_time_scale, proc.tilt_error_prior
+        est = estimate_tilt_error(t[i], height, lever_x_normal, spacing=spacing, prior=prior,
+                                  noise=proc.demo_height_noise, nuisance=nuisance)  # fmt: skip
         if est.residual_rms > proc.demo_height_noise:
             # the height moves more than configured: weigh the data by what is seen, so the prior holds more
-            est = estimate_tilt_error(*args, noise=est.residual_rms, **kw)
+            est = estimate_tilt_error(t[i], height, lever_x_normal, spacing=spacing, prior=prior,
+                                      noise=est.residual_rms, nuisance=nuisance)  # fmt: skip
         out.append(est)
     return out
 
@@ -57,7 +60,7 @@ def _remove_tilt_error(
     sensor_work: Array,
     assocs: list[BeadAssociation],
     paths: Sequence[DensePath],
-    proc: Any,
+    proc: ProcessConfig,
     notes: list[str],
     z_basis: Array | None = None,
 ) -> tuple[Array, Array, list[BeadAssociation]]:
@@ -127,7 +130,7 @@ def _remove_path_offset(
     p_work: Array,
     assocs: list[BeadAssociation],
     paths: Sequence[DensePath],
-    proc: Any,
+    proc: ProcessConfig,
     notes: list[str],
 ) -> tuple[Array, list[BeadAssociation]]:
     """:func:`estimate_path_offset` per bead, subtracted from its samples (a second either side too), then the

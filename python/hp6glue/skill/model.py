@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from ..calibrate import Calibration
 
 Array = NDArray[np.float64]
 
@@ -235,7 +238,7 @@ class Registration:
             + (f" (residual / tilt vs chosen: {models})" if models else "")
         )
 
-    def to_calibration(self, T_marker_tip: Array | None = None) -> Any:
+    def to_calibration(self, T_marker_tip: Array | None = None) -> Calibration:
         """This registration as a :class:`hp6glue.calibrate.Calibration`, to reuse for later demonstrations in
         the same cell (its uncertainty travels with it)."""
         from ..calibrate import Calibration

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -12,8 +12,11 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from .model import Array, DensePath
 
+if TYPE_CHECKING:
+    from ..cad import BeadPath
 
-def dense_path(bead_path: Any, step: float = 0.001, bead: int | None = None) -> DensePath:
+
+def dense_path(bead_path: BeadPath, step: float = 0.001, bead: int | None = None) -> DensePath:
     """Resample a :class:`hp6glue.cad.BeadPath` (or any object with ``points``, ``tangents``, ``normals``,
     optional ``s`` and ``closed``) at ``step`` metres, keeping its own vertices so the polyline is exact.
 

@@ -4,7 +4,7 @@ path on a uniform arclength grid, smoothed with zero phase, and the cell's adjus
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,6 +13,9 @@ from scipy.ndimage import gaussian_filter1d
 from .angles import matrix_to_angles, path_frames
 from .association import _robust_rate
 from .model import Array, BeadAssociation, DensePath, PathProfile
+
+if TYPE_CHECKING:
+    from ..cell import Adjustments
 
 
 def _bin_mean(s_samples: Array, values: Array, grid: Array, use_median: bool = False) -> Array:
@@ -115,7 +118,7 @@ def speed_profile(
 
 
 def apply_adjustments(
-    profile: PathProfile, bead: int, adjustments: Any, length: float, closed: bool
+    profile: PathProfile, bead: int, adjustments: Adjustments, length: float, closed: bool
 ) -> tuple[PathProfile, NDArray[np.bool_], list[float]]:
     """Apply a cell's :class:`~hp6glue.cell.Adjustments` to a bead's profile.
 

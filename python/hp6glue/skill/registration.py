@@ -20,14 +20,13 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .. import frames
 from ..errors import ValidationError
-from .aligner import _Aligner, _T_ws_of, _x_from_T, _xi
+from .aligner import PosePrior, _Aligner, _T_ws_of, _x_from_T, _xi
 from .model import Z_MODELS, Array, DensePath, Registration, z_basis
 from .paths import _lateral, _path_cloud
 from .uncertainty import _pose_covariance, _pose_prior, _with_uncertainty
@@ -242,7 +241,7 @@ class _ZFit:
 
 def _fit_z_models(
     S: _Samples, common: NDArray[np.bool_], x_start: Array, z_models: Sequence[str], saturation: float,
-    z_weight: float, prior: Any,
+    z_weight: float, prior: PosePrior | None,
 ) -> list[_ZFit]:  # fmt: skip
     """Each model of ``z_models`` fitted on the trimmed samples from the saturation fit's pose, with the pose
     prior (None: none)."""

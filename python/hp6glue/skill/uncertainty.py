@@ -6,14 +6,14 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from .. import frames
 from ..errors import InputError
-from .aligner import _Aligner, _T_ws_of, _xi
+from .aligner import PosePrior, _Aligner, _T_ws_of, _xi
 from .model import Array, Registration
 
 
@@ -35,7 +35,7 @@ def _xi_jacobian(x: Array) -> Array:
     return G
 
 
-def _pose_prior(T_work_source: Array | None, covariance: Array | None) -> Any:
+def _pose_prior(T_work_source: Array | None, covariance: Array | None) -> PosePrior | None:
     """The whitened Gaussian prior ``x -> (r, G)`` on the pose (None without one)."""
     if T_work_source is None:
         return None
@@ -108,7 +108,7 @@ def _with_uncertainty(
     )
 
 
-def _reused_uncertainty(reg: Registration, saved: Any, axis_tol: float) -> Registration:
+def _reused_uncertainty(reg: Registration, saved: Mapping[str, Any] | None, axis_tol: float) -> Registration:
     """A calibration saved from an automatic registration (:meth:`Registration.to_calibration`) keeps its
     uncertainty: reusing it does not make it better known."""
     if not isinstance(saved, dict) or saved.get("axis_uncertainty_deg") is None:
