@@ -66,7 +66,7 @@ def score(rec, cell, robot, beads, fcal=None):
         p, q, _out = fcal.correct(demo.position, demo.quaternion)
         demo = C.Demo(demo.t, p, frames.quat_continuous(q))
         calib = C.Calib(rec.T_marker_tip, fcal.T_work_source(cell))
-    tp = skill.transfer_skill(demo, beads, cell, calibration=calib)
+    tp = skill.transfer_skill(demo, beads, cell, calibration=calib, field_corrected=fcal is not None)
     prog = plan.plan_program(tp, cell, robot=robot, check_collisions=False)
     f = plan.score_fidelity(prog, *C.truth_arrays(rec), T_work_source_true=np.linalg.inv(rec.T_source_work),
                             robot=robot, true_path_work=C.sim.bead_line(rec))  # fmt: skip

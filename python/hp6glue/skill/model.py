@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from ..calibrate import Calibration
 
 Array = NDArray[np.float64]
 
@@ -235,7 +238,7 @@ class Registration:
             + (f" (residual / tilt vs chosen: {models})" if models else "")
         )
 
-    def to_calibration(self, T_marker_tip: Array | None = None) -> Any:
+    def to_calibration(self, T_marker_tip: Array | None = None) -> Calibration:
         """This registration as a :class:`hp6glue.calibrate.Calibration`, to reuse for later demonstrations in
         the same cell (its uncertainty travels with it)."""
         from ..calibrate import Calibration
@@ -405,3 +408,25 @@ class ToolPath:
         if k == KIND_BEAD:
             return f"waypoint {i} (bead {int(self.bead[i])}, s = {self.s[i] * 1e3:.1f} mm)"
         return f"waypoint {i} ({k} of bead {int(self.bead[i])})"
+
+
+@dataclass(frozen=True)
+class WorkSamples:
+    """The demonstration in the work frame, after registration and the tracker-error corrections.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Sample times (s).
+    p_work : ndarray (N, 3)
+        Tip positions (m, work frame).
+    R_work : ndarray (N, 3, 3)
+        Tip orientations in the work frame.
+    assocs : tuple of BeadAssociation
+        The demonstrated beads, in the order they were demonstrated.
+    """
+
+    t: Array
+    p_work: Array
+    R_work: Array
+    assocs: tuple[BeadAssociation, ...]
