@@ -100,6 +100,56 @@ def test_field_calibration_meets_the_bounds_against_ground_truth(planned, cell, 
     assert np.sqrt(np.mean(ang**2)) <= 0.15
 
 
+class _PlaneWaveField:
+    """tests/python/field_cases.py's independent field (plane waves, other z shapes: not the sim.field family
+    the calibration was developed on) in the interface the simulated robot run uses."""
+
+    def __init__(self, field):
+        self.field = field
+
+    def position_error(self, p):
+        return self.field.position_error(np.atleast_2d(p))
+
+    def rotation_error(self, p):
+        return self.field.orientation_error(np.atleast_2d(p))
+
+    def apply(self, p, q):
+        p, q = np.atleast_2d(p), np.atleast_2d(q)
+        return p + self.position_error(p), frames.quat_multiply(
+            frames.rotvec_to_quat(self.rotation_error(p)), q
+        )
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_field_calibration_under_a_field_model_it_was_not_developed_on(planned, cell, seed):
+    """The field model (polynomial or B-spline chosen by held-out error) and the frames solve under
+    field_cases' plane-wave field with its z shapes: gauge-free within 1 mm / 0.15 deg (measured 0.11 and
+    0.62 mm, 0.007 deg)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    import field_cases as FC
+
+    d, _r, poses = planned
+    T_bs, T_fs, _f = random_calibration_world(cell, poses, seed)
+    T_bf = np.array([p["T_base_flange"] for p in poses["poses"]])
+    vol = (np.linalg.inv(T_bs) @ T_bf @ T_fs)[:, :3, 3]
+    f = _PlaneWaveField(FC.random_field(np.random.default_rng(700 + seed), vol))
+    rec, _truth = simulate_calibration_run(d / "CALIB.JBI", cell, T_base_source=T_bs, T_flange_sensor=T_fs,
+                                           field=f, seed=seed)  # fmt: skip
+    cal = solve_tracker_field(as_demo(rec), poses, cell)
+    assert cal.report["held_out_before"]["position_rms_mm"] > 3.0  # there was a field to correct
+    assert cal.report["held_out_after"]["position_rms_mm"] <= 1.0
+    assert cal.report["held_out_after"]["rotation_rms_deg"] <= 0.15
+    rng = np.random.default_rng(seed)
+    P = vol[rng.integers(0, len(vol), 400)] + rng.normal(0, 0.01, (400, 3))
+    R = frames.rotvec_to_matrix(rng.normal(0, 1, (400, 3)))
+    pc, qc, _out = cal.correct(*f.apply(P, frames.matrix_to_quat(R)))
+    e = (pc @ cal.T_base_source[:3, :3].T + cal.T_base_source[:3, 3]) - (P @ T_bs[:3, :3].T + T_bs[:3, 3])
+    assert np.sqrt(np.mean(np.sum(e**2, 1))) <= 1e-3
+    Rc = cal.T_base_source[:3, :3] @ frames.quat_to_matrix(qc)
+    ang = np.linalg.norm(frames.matrix_to_rotvec(np.transpose(T_bs[:3, :3] @ R, (0, 2, 1)) @ Rc), axis=1)
+    assert np.degrees(np.sqrt(np.mean(ang**2))) <= 0.15
+
+
 def test_faults_are_solved_and_named(planned, cell):
     faults = Faults(missed_hold=(10,), extra_stop=(30,), moving_pose=(50,), outlier_fraction=0.05,
                     flagged_fraction=0.01)  # fmt: skip
