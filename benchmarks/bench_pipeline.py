@@ -25,7 +25,7 @@ import time  # noqa: E402
 import tracemalloc  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from hp6glue import cad, plan, skill  # noqa: E402
+from hp6glue import cad, inform, plan, skill  # noqa: E402
 from hp6glue.capture import read_recording  # noqa: E402
 from hp6glue.capture import simulate as sim  # noqa: E402
 from hp6glue.cell import load_cell  # noqa: E402
@@ -70,7 +70,7 @@ def run_once(path: Path, cell, out: Path) -> dict[str, float]:
             "the benchmark's program failed its checks:\n" + "\n".join(map(str, prog.failures[:10]))
         )
     t0 = time.perf_counter()
-    plan.write_program(prog, out)
+    inform.save_program(prog, out)
     t["inform (write job)"] = time.perf_counter() - t0
     t["_samples"] = float(len(demo.t))
     t["_waypoints"] = float(len(prog))

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, UnreachableError, ValidationError
+from .fidelity import Fidelity
 from .io import atomic_write, check_input_file, json_ready
 from .meshes import read_trimesh
 from .report import Check, ReportData, Scene, SceneMesh
@@ -143,28 +144,6 @@ def robot_scene(
 
 
 # ---------------------------------------------------------------------------------------------- outputs
-@dataclass
-class Fidelity:
-    """The program scored against the simulator's ground truth (mm, deg, %), by ``plan.score_fidelity``.
-
-    ``extra`` holds the planner's further figures (nozzle-axis-only angles, speed inside the bead without
-    its first and last 10 mm, registration error against the truth).
-    """
-
-    position_max_mm: float
-    orientation_rms_deg: float
-    orientation_max_deg: float
-    speed_rms_pct: float
-    extra: dict[str, float] = field(default_factory=dict)
-
-    def to_json(self) -> dict[str, float | None]:
-        main = {
-            k: _finite(getattr(self, k))
-            for k in ("position_max_mm", "orientation_rms_deg", "orientation_max_deg", "speed_rms_pct")
-        }
-        return {**main, **{k: _finite(v) for k, v in self.extra.items() if k not in main}}
-
-
 @dataclass
 class Outcome:
     """What a pipeline command produced: its checks, files and report data."""
@@ -583,15 +562,6 @@ def build_report(
     return ReportData(title, checks, facts, notes, plots, scene, _now(), failures)
 
 
-def _with_parts(main_job: Path) -> list[Path]:
-    """The parts a main job calls (written next to it when the program was split), then the main job."""
-    from .inform import parse_job
-
-    calls = [ins.job for ins in parse_job(main_job).instructions if getattr(ins, "op", "") == "call"]
-    parts = [main_job.parent / f"{c}.JBI" for c in calls]
-    return [p for p in parts if p.is_file()] + [main_job]
-
-
 def _read_in_units(path: Path, override: str | None, expected: str | None) -> list:
     """The recording, its positions in ``override``, else checked against the cell's ``expected`` unit."""
     from .capture import read_recording
@@ -652,7 +622,7 @@ def run_pipeline(
     """
     import dataclasses
 
-    from . import plan, skill
+    from . import inform, plan, skill
     from .cad import read_bead_path
     from .calibrate import Calibration
     from .cell import load_cell
@@ -741,11 +711,9 @@ def run_pipeline(
         moving = np.asarray(gt.phase) == 2
         # speed: the worker's progress along the path (the hand's sideways wander is not laid by the robot)
         progress_speed = np.gradient(np.asarray(gt.s, dtype=float), np.asarray(gt.t, dtype=float))
-        f = plan.score_fidelity(program, gt.tip_position, R_true, progress_speed, moving,
-                                T_work_source_true=np.linalg.inv(gt.T_source_work), robot=robot,
-                                true_path_work=bead_line(gt))  # fmt: skip
-        fidelity = Fidelity(f.position_max_mm, f.orientation_rms_deg, f.orientation_max_deg, f.speed_rms_pct,
-                            extra=dict(f.as_dict()))  # fmt: skip
+        fidelity = plan.score_fidelity(program, gt.tip_position, R_true, progress_speed, moving,
+                                       T_work_source_true=np.linalg.inv(gt.T_source_work), robot=robot,
+                                       true_path_work=bead_line(gt))  # fmt: skip
     job_path, extra_jobs = None, []
     with progress.stage("job"):
         name = cell.controller.job_name
@@ -754,16 +722,11 @@ def run_pipeline(
             # Files written, main job last (parts called from it when the program exceeds the controller's
             # points per job).
             try:
-                result = plan.write_program(program, out_dir / f"{name}.JBI", force=force, name=name)
+                written = inform.save_program(program, out_dir / f"{name}.JBI", force=force, name=name)
             except (UnreachableError, ValidationError) as exc:
                 # Not even --force writes a job without joint solutions: the report and summary say why.
                 unwritable = f"no job written although --force was given: {exc}"
             else:
-                written = (
-                    [Path(p) for p in result]
-                    if isinstance(result, (list, tuple))
-                    else _with_parts(Path(result))
-                )
                 job_path, extra_jobs = written[-1], written[:-1]
                 if not program.passed:
                     notes.append(

@@ -45,9 +45,9 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         "base",
         0,
-        ("", "errors", "io", "_arrays", "_core", "frames", "meshes", "checks"),
+        ("", "errors", "io", "_arrays", "_core", "frames", "motion", "meshes", "checks"),
         "errors, file reading and atomic writes, array checks, mesh files, the Check record; rotations and "
-        "transforms (the C++ core)",
+        "transforms (the C++ core), the MOVL motion model",
     ),
     Stage("kinematics", 1, ("robot", "collision"), "the C++ core's robot kinematics and collision scene"),
     Stage("cell", 1, ("cell",), "the cell configuration (TOML) every stage is given"),
@@ -56,7 +56,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("cad", 4, ("cad",), "DXF + glass mesh -> BeadPath", isolated=True),
     Stage("sim", 5, ("sim",), "the simulated world (worker, tracker, field) -> recordings + ground truth"),
     Stage("skill", 6, ("skill",), "Demonstration + BeadPath + Calibration + Cell -> ToolPath"),
-    Stage("plan", 7, ("plan",), "ToolPath + Cell -> RobotProgram, every check"),
+    Stage("plan", 7, ("plan", "fidelity"), "ToolPath + Cell -> RobotProgram, every check; fidelity scores"),
     Stage("inform", 8, ("inform",), "Job model, INFORM writer, parser and controller rules", isolated=True),
     Stage("transfer", 9, ("transfer",), "jobs -> controller (removable media, FTP)"),
     Stage("report", 10, ("report",), "rendering: HTML report, plots, SVG", isolated=True),
@@ -66,7 +66,7 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         "compose",
         11,
-        ("pipeline", "validate", "cli", "commands", "__main__"),
+        ("pipeline", "outputs", "validate", "cli", "commands", "__main__"),
         "the pipeline, validate (a job against a cell) and the hp6glue command",
     ),
 )
@@ -125,8 +125,6 @@ WHITELIST: dict[Violation, str] = {
     Violation("order", "hp6glue.cell", "hp6glue.inform.profiles"): "the cell refuses a controller the INFORM "
     "writer has no profile for and takes its job-name and RCONF lengths from it (issue 15); the profiles are "
     "plain data, to move below the cell (issue 16)",
-    Violation("order", "hp6glue.plan", "hp6glue.inform"): "plan.write_program writes the job itself; "
-    "the program -> job step moves to inform/from_program.py (issue 16, step 3)",
     Violation("opens-files", "hp6glue.skill", "transfer_skill: Calibration.load"): "transfer_skill loads the "
     "calibration named in the cell; the pipeline should load it once and pass it (issue 16, calibration wins once)",
     Violation("rotation-math", "hp6glue.skill", "scipy.spatial.transform"): "SciPy Rotation in registration, "
@@ -135,8 +133,6 @@ WHITELIST: dict[Violation, str] = {
     "quaternions in the waypoint slerp test; to use frames.quat_* (w, x, y, z)",
     Violation("rotation-math", "hp6glue.skill", "_initial_candidates: rotation matrix"): "yaw steps of the "
     "automatic registration's start poses written as Rz matrices; to use frames.rotvec_to_matrix",
-    Violation("rotation-math", "hp6glue.plan", "scipy.spatial.transform"): "SciPy Rotation/Slerp in the MOVL "
-    "interpolation and fidelity scores; to move onto frames with one MOVL motion model (issue 16 step 2)",
     Violation("order", "hp6glue.capture.simulate", "hp6glue.sim.demonstration"): _SIM_REEXPORT,
     Violation("order", "hp6glue.capture.simulate", "hp6glue.sim.field"): _SIM_REEXPORT,
     Violation("rotation-math", "hp6glue.sim.demonstration", "scipy.spatial.transform"): "simulator truth "

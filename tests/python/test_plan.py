@@ -97,9 +97,9 @@ def test_example_program_passes_every_check_and_is_faithful(example, robot):
 
 def test_job_is_written_and_parses_back(example, tmp_path):
     _, _, prog = example
-    main = plan.write_program(prog, tmp_path / "GLUE01.JBI")
+    written = inform.save_program(prog, tmp_path / "GLUE01.JBI")
     files = sorted(tmp_path.glob("*.JBI"))
-    assert main in files
+    assert sorted(written) == files and written[-1].name == "GLUE01.JBI"  # every file written, main job last
     text = "".join(f.read_text(encoding="ascii") for f in files)
     assert "DOUT OT#(1) ON" in text and "DOUT OT#(1) OFF" in text
     assert text.count("MOVL") >= prog.motion.count("MOVL")
@@ -139,8 +139,8 @@ def test_clamp_in_the_way_is_rejected_at_the_right_waypoints(example, cell, robo
     assert any(abs(w - k) <= 1 for w in where)
     # never written unless forced; the forced job lists the failures in its comments
     with pytest.raises(ValidationError, match="fails"):
-        plan.write_program(prog, tmp_path / "BAD.JBI")
-    plan.write_program(prog, tmp_path / "BAD.JBI", force=True)
+        inform.save_program(prog, tmp_path / "BAD.JBI")
+    inform.save_program(prog, tmp_path / "BAD.JBI", force=True)
     text = "".join(f.read_text(encoding="ascii") for f in tmp_path.glob("*.JBI"))
     assert "FORCED JOB" in text and "clamp" in text
 
@@ -217,7 +217,7 @@ def test_robot_frame_and_pulse_jobs_of_the_program(example, cell):
 
     _, _tp, prog = example
     ctl = dataclasses.replace(cell.controller, position_type="ROBOT")
-    job = plan.program_to_job(dataclasses.replace(prog, cell=dataclasses.replace(cell, controller=ctl)))
+    job = inform.program_to_job(dataclasses.replace(prog, cell=dataclasses.replace(cell, controller=ctl)))
     T_C = rectan_to_poses(job.values("C"))
     T_R = cell.robot.T_base_robot_frame @ T_C
     np.testing.assert_allclose(T_R[:, :3, 3], prog.T_base_tcp[:, :3, 3], atol=1e-9)
@@ -226,12 +226,12 @@ def test_robot_frame_and_pulse_jobs_of_the_program(example, cell):
     ctl = dataclasses.replace(
         cell.controller, position_type="PULSE", pulses_per_deg=ratios, zero_pulses=zeros
     )
-    pjob = plan.program_to_job(dataclasses.replace(prog, cell=dataclasses.replace(cell, controller=ctl)))
+    pjob = inform.program_to_job(dataclasses.replace(prog, cell=dataclasses.replace(cell, controller=ctl)))
     assert pjob.postypes == ("PULSE",)
     np.testing.assert_array_equal(job.values("C").shape, pjob.values("C").shape)
     np.testing.assert_allclose(
         Pulses(ratios, zeros).to_joints(pjob.values("C").astype(int)), prog.q, atol=1e-3
     )
     with pytest.raises(ValidationError, match="pulse data"):
-        plan.program_to_job(dataclasses.replace(prog, cell=dataclasses.replace(
+        inform.program_to_job(dataclasses.replace(prog, cell=dataclasses.replace(
             cell, controller=dataclasses.replace(cell.controller, position_type="PULSE"))))  # fmt: skip

@@ -3,7 +3,8 @@
 ``parse_job(path_or_text) -> Job`` reads any job; ``write_job(job, controller="NX100", **options) -> str``
 checks the controller's rules and renders the job through the Jinja2 templates in ``templates/``;
 ``save_job`` writes it atomically (split into parts called from a main job when it is too long);
-``job_from_program`` builds a job from the planner's arrays; ``fit_pulses`` gives the pulse data that makes
+``job_from_program`` builds a job from the planner's arrays, ``program_to_job`` / ``save_program`` from a
+planned program; ``fit_pulses`` gives the pulse data that makes
 PULSE jobs checkable. See docs/inform.md.
 """
 
@@ -11,7 +12,6 @@ from __future__ import annotations
 
 from .build import (
     IoEvent,
-    job_from_program,
     joints_to_pulses,
     part_name,
     poses_to_rectan,
@@ -19,6 +19,7 @@ from .build import (
     rectan_to_poses,
     split_job,
 )
+from .from_program import PlannedProgram, job_from_program, program_to_job, save_program
 from .model import (
     MOVE_COMMANDS,
     POSITION_KINDS,
@@ -54,6 +55,7 @@ __all__ = [
     "POSITION_KINDS",
     "POSTYPES",
     "PROFILES",
+    "PlannedProgram",
     "RULES",
     "VARIABLE_KINDS",
     "V_UNITS",
@@ -83,6 +85,8 @@ __all__ = [
     "format_fixed",
     "instruction_text",
     "job_from_program",
+    "program_to_job",
+    "save_program",
     "joints_to_pulses",
     "parse_instruction",
     "parse_job",

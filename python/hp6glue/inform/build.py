@@ -1,27 +1,23 @@
 """Build jobs from plain robot-program data, convert poses and joints to the file's units, split long jobs.
 
-This is what the planning stage calls: arrays of poses (or pulses), configuration flags, speeds, move
-types and I/O events in, a :class:`~hp6glue.inform.model.Job` out. SI units come in (m, m/s, rad); the
-job holds the file's units (mm, degrees, pulses, the configured ``V=`` unit).
+SI units come in (m, m/s, rad); the job holds the file's units (mm, degrees, pulses, the configured ``V=``
+unit). Jobs from the planner's arrays are built by :mod:`hp6glue.inform.from_program`.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import datetime
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import InputError, ValidationError
-from .model import Call, Instruction, Job, Move, Position, PosRef, Speed, Verbatim, v_unit_comment
-from .profiles import V_UNITS, ControllerProfile, profile_for
+from ..errors import ValidationError
+from .model import Call, Instruction, Job, Move, Position, PosRef, Verbatim, v_unit_comment
+from .profiles import ControllerProfile, profile_for
 
 __all__ = [
     "IoEvent",
-    "job_from_program",
     "joints_to_pulses",
     "part_name",
     "poses_to_rectan",
@@ -30,7 +26,6 @@ __all__ = [
     "split_job",
 ]
 
-_LINEAR = ("MOVL", "MOVC", "MOVS")
 _LOCAL = ("C", "BC", "EC")
 
 
@@ -114,171 +109,6 @@ def _pulse_config(
         np.zeros_like(ratio) if zero_pulses is None else np.asarray(zero_pulses, dtype=np.float64).reshape(-1)
     )
     return ratio.tolist(), zero.tolist()
-
-
-def _per_point(value, n: int, name: str, dtype=np.float64) -> NDArray | None:
-    if value is None:
-        return None
-    arr = np.asarray(value, dtype=dtype)
-    if arr.ndim == 0:
-        return np.full(n, arr, dtype=dtype)
-    if arr.shape != (n,):
-        raise InputError(f"needs one value per point: shape ({n},), got {arr.shape}", field=name)
-    return arr
-
-
-def job_from_program(
-    name: str,
-    positions: ArrayLike,
-    *,
-    postype: str = "ROBOT",
-    rconf: ArrayLike | None = None,
-    moves: str | Sequence[str] = "MOVL",
-    tcp_speed_m_s: float | ArrayLike | None = None,
-    joint_speed_pct: float | ArrayLike | None = None,
-    v_unit: str | None = None,
-    pl: int | ArrayLike | None = None,
-    events: Sequence[IoEvent] = (),
-    tool: int | None = 0,
-    user: int | None = None,
-    rconf_length: int = 6,
-    comment: str | None = None,
-    attributes: tuple[str, ...] = ("SC", "RW"),
-    group: str = "RB1",
-    date: datetime | None = None,
-) -> Job:
-    """A job that moves through ``positions`` in order, one motion per point.
-
-    Parameters
-    ----------
-    name : str
-        Job name (checked against the controller when written).
-    positions : array_like, shape (N, 6)
-        RECTAN (``postype`` BASE/ROBOT/USER/TOOL): X, Y, Z mm and Rx, Ry, Rz deg (see
-        :func:`poses_to_rectan`); PULSE: integer pulses (see :func:`joints_to_pulses`).
-    postype : {"ROBOT", "BASE", "USER", "TOOL", "PULSE"}
-    rconf : array_like of int, shape (N, k), optional
-        Configuration flags per point (NX100 order: flip, lower arm, rear, R>=180, T>=180, S>=180), required
-        for RECTAN; padded with zeros to ``rconf_length``.
-    moves : str or sequence of str
-        ``"MOVJ"``, ``"MOVL"``, ``"MOVC"`` or ``"MOVS"``, one for all or one per point.
-    tcp_speed_m_s : float or array_like (N,)
-        TCP speed of the linear moves in m/s, converted to ``v_unit`` (``V=``).
-    joint_speed_pct : float or array_like (N,)
-        ``VJ=`` of the joint moves, % of maximum joint speed.
-    v_unit : {"mm/s", "cm/min"}
-        Unit of ``V=`` on the controller; required when there are linear moves (never guessed).
-    pl : int or array_like (N,), optional
-        Position level per move; None leaves it out (PL=0 behaviour is the controller's).
-    events : sequence of IoEvent
-        I/O and other instructions inserted between the moves.
-    tool, user : int or None
-        ``///TOOL`` number; ``///USER`` frame number (required for ``postype="USER"``).
-    rconf_length : int
-        Values per ``///RCONF`` (6 on the NX100; 8 or 24 for other set-ups).
-    comment, attributes, group, date
-        ``///COMM``, ``///ATTR``, ``///GROUP1``, ``///DATE``.
-
-    Returns
-    -------
-    Job
-        With ``v_unit`` set (and stated by its first instruction, the comment ``'hp6glue: V= in mm/s``, when
-        it has linear moves); speeds and positions unrounded (the writer applies the format).
-    """
-    values = np.asarray(positions)
-    if values.ndim != 2 or values.shape[1] != 6:
-        raise InputError(f"positions must have shape (N, 6), got {values.shape}", field="positions")
-    n = values.shape[0]
-    postype = postype.upper()
-    pulse = postype == "PULSE"
-    rows: list[tuple[int, ...]] | list[tuple[float, ...]]
-    if pulse:
-        if not np.all(np.isfinite(values.astype(np.float64))) or np.any(np.rint(values) != values):
-            raise InputError("PULSE positions must be integers", field="positions")
-        rows = [tuple(int(v) for v in row) for row in values]
-        flags = None
-    else:
-        if not np.all(np.isfinite(values)):
-            raise InputError("positions must be finite", field="positions")
-        rows = [tuple(float(v) for v in row) for row in values.astype(np.float64)]
-        if rconf is None:
-            raise InputError(f"RECTAN positions ({postype}) need RCONF flags per point", field="rconf")
-        flags_arr = np.asarray(rconf, dtype=np.int64)
-        if flags_arr.ndim == 1:
-            flags_arr = np.broadcast_to(flags_arr, (n, flags_arr.shape[0]))
-        if flags_arr.shape[0] != n or flags_arr.shape[1] > rconf_length:
-            raise InputError(
-                f"rconf must have shape ({n}, k<= {rconf_length}), got {flags_arr.shape}", field="rconf"
-            )
-        padded = np.zeros((n, rconf_length), dtype=np.int64)
-        padded[:, : flags_arr.shape[1]] = flags_arr
-        flags = [tuple(int(v) for v in row) for row in padded]
-    if postype == "USER" and user is None:
-        raise InputError("postype USER needs a user frame number", field="user")
-
-    pos_list = [
-        Position(
-            "C",
-            i,
-            rows[i],
-            postype=postype,
-            tool=tool,
-            user=user if postype == "USER" else None,
-            rconf=None if flags is None else flags[i],
-        )
-        for i in range(n)
-    ]
-
-    commands = [moves] * n if isinstance(moves, str) else list(moves)
-    if len(commands) != n:
-        raise InputError(f"needs one move type per point ({n}), got {len(commands)}", field="moves")
-    commands = [c.upper() for c in commands]
-    bad = sorted(set(commands) - {"MOVJ", *_LINEAR})
-    if bad:
-        raise InputError(f"unknown move type(s) {bad}; expected MOVJ, MOVL, MOVC, MOVS", field="moves")
-    linear = np.array([c in _LINEAR for c in commands], dtype=bool)
-    v = _per_point(tcp_speed_m_s, n, "tcp_speed_m_s")
-    vj = _per_point(joint_speed_pct, n, "joint_speed_pct")
-    if linear.any():
-        if v is None:
-            raise InputError("linear moves need tcp_speed_m_s", field="tcp_speed_m_s")
-        if v_unit not in V_UNITS:
-            raise InputError(
-                f"v_unit must be given explicitly as one of {', '.join(V_UNITS)} (the controller's V= unit), "
-                f"got {v_unit!r}",
-                field="v_unit",
-            )
-    if (~linear).any() and vj is None:
-        raise InputError("joint moves need joint_speed_pct", field="joint_speed_pct")
-    levels = _per_point(pl, n, "pl", dtype=np.int64)
-
-    # the job states its V= unit, so whoever reads it back (job show --check, validate) knows it
-    instructions: list[Instruction] = [v_unit_comment(v_unit)] if linear.any() else []  # type: ignore[arg-type]
-    by_point: dict[int, list[Instruction]] = {}
-    for ev in events:
-        if not 0 <= ev.before <= n:
-            raise InputError(f"event index {ev.before} outside 0..{n}", field="events")
-        by_point.setdefault(ev.before, []).append(ev.instruction)
-    for i in range(n):
-        instructions += by_point.get(i, [])
-        if linear[i]:
-            speed = Speed("V", float(v[i]) * 1000.0 * V_UNITS[v_unit])  # type: ignore[index]
-        else:
-            speed = Speed("VJ", float(vj[i]))  # type: ignore[index]
-        instructions.append(
-            Move(commands[i], (PosRef("C", i),), speed, None if levels is None else int(levels[i]))
-        )
-    instructions += by_point.get(n, [])
-    return Job(
-        name=name,
-        positions=pos_list,
-        instructions=instructions,
-        date=date,
-        comment=comment,
-        attributes=tuple(attributes),
-        groups=((group,),),
-        v_unit=v_unit if linear.any() else None,  # type: ignore[arg-type]
-    )
 
 
 # ---- splitting ---------------------------------------------------------------------------------------
