@@ -23,6 +23,14 @@ from typing import Any
 import numpy as np
 
 from .checks import Check
+from .plan.checks import (
+    TINY,
+    joint_limit_distance,
+    joint_speed_margin_pct,
+    joint_speed_ratio,
+    margin_check,
+    wrist_singularity_distance,
+)
 
 __all__ = [
     "MOTION_CHECKS",
@@ -271,20 +279,17 @@ def motion_checks(job: Any, cell: Any, robot: Any, placed: PlacedPositions) -> l
     qf = placed.q[found]
     lab = [lb for lb, ok in zip(labels, found, strict=True) if ok]
     lim = robot.limits
-    dist = np.minimum(qf - lim.lower, lim.upper - qf) - cell.limits.joint_limit_margin  # (K, 6) rad
-    k, j = np.unravel_index(int(np.argmin(dist)), dist.shape)
-    m = math.degrees(float(dist[k, j]))
+    dist, joint = joint_limit_distance(qf, lim.lower, lim.upper, cell.limits.joint_limit_margin)  # (K,) rad
+    k = int(np.argmin(dist))
     margin_deg = math.degrees(cell.limits.joint_limit_margin)
     checks.append(
-        Check.result("joint_limits", m >= 0, margin=m, unit="deg", where=lab[k],
-                     detail=f"joint {robot.joint_names[j]} (beyond the {margin_deg:.0f} deg margin)")
+        margin_check("joint_limits", math.degrees(float(dist[k])), "deg", lab[k],
+                     f"joint {robot.joint_names[int(joint[k])]} (beyond the {margin_deg:.0f} deg margin)")
     )  # fmt: skip
-    b = np.abs(np.remainder(qf[:, 4] + math.pi, 2 * math.pi) - math.pi)
-    sing = np.minimum(b, math.pi - b) - cell.limits.singularity_margin
+    sing = wrist_singularity_distance(qf[:, 4], cell.limits.singularity_margin)
     k = int(np.argmin(sing))
-    m = math.degrees(float(sing[k]))
     checks.append(
-        Check.result("singularity", m >= 0, margin=m, unit="deg", where=lab[k], detail=f"|B| = {math.degrees(abs(qf[k, 4])):.1f} deg")
+        margin_check("singularity", math.degrees(float(sing[k])), "deg", lab[k], f"|B| = {math.degrees(abs(qf[k, 4])):.1f} deg")
     )  # fmt: skip
     checks.append(_joint_speed_check(job, cell, robot, placed))
     checks.append(_collision_check(cell, robot, qf, lab))
@@ -313,12 +318,10 @@ def _joint_speed_check(job: Any, cell: Any, robot: Any, placed: PlacedPositions)
             if move.command in _LINEAR and "V" in speed:
                 v = speed["V"] / V_UNITS[cell.controller.speed_unit] * 1e-3  # m/s
                 L = float(np.linalg.norm(placed.T_base_tcp[k, :3, 3] - placed.T_base_tcp[prev, :3, 3]))
-                rate = dq / max(L / max(v, 1e-9), 1e-9)
-                j = int(np.argmax(rate / vel))
-                r = float(rate[j] / vel[j])
+                r, j = joint_speed_ratio(dq, L / max(v, TINY), vel)
                 what = (
                     f"{move.command} at V={speed['V']:g} {cell.controller.speed_unit}: joint "
-                    f"{robot.joint_names[j]} at {math.degrees(rate[j]):.0f} deg/s"
+                    f"{robot.joint_names[j]} at {math.degrees(r * vel[j]):.0f} deg/s"
                 )
             elif move.command == "MOVJ" and "VJ" in speed:
                 r, what = speed["VJ"] / 100.0, f"MOVJ at VJ={speed['VJ']:g} % of the maximum joint speed"
@@ -333,8 +336,7 @@ def _joint_speed_check(job: Any, cell: Any, robot: Any, placed: PlacedPositions)
         )
     if worst is None:
         return Check.result("joint_speed", True, detail="no move between two solved positions")
-    m = (1.0 - worst[0]) * 100.0
-    return Check.result("joint_speed", m >= 0, margin=m, unit="%", where=worst[1], detail=worst[2])
+    return margin_check("joint_speed", joint_speed_margin_pct(worst[0]), "%", worst[1], worst[2])
 
 
 def _collision_check(cell: Any, robot: Any, qf: np.ndarray, lab: Sequence[str]) -> Check:
@@ -370,7 +372,7 @@ def validate_job(
 
     Returns
     -------
-    hp6glue.pipeline.Outcome
+    hp6glue.outputs.Outcome
         ``outcome.report.verdict`` is SAFE, NOT VALIDATED or UNSAFE; ``outcome.ok`` only for SAFE.
 
     Raises
@@ -380,9 +382,11 @@ def validate_job(
     """
     from .cell import load_cell
     from .inform import parse_job
-    from .pipeline import Outcome, Progress, now, require_file, validation_plots_and_scene, write_outputs
+    from .outputs import Outcome, require_file, write_outputs
+    from .pipeline import Progress
     from .plan import robot_for_cell
     from .report import ReportData
+    from .report.compose import now, validation_plots_and_scene
 
     path = require_file(job_path, "job file")
     if cell_path is not None:
@@ -405,6 +409,18 @@ def validate_job(
             [lb for lb, f in zip(placed.labels, ok, strict=True) if f],
             placed.T_base_tcp[ok],
         )
+    notes, facts = _job_notes(job, placed), _job_facts(path, job, cell, placed)
+    data = ReportData(f"Validation of {job.name}", checks, facts, notes, plots, scene, now())
+    outcome = Outcome(
+        data, job=path, facts={"command": "validate", "cell": str(cell.path) if cell.path else None}
+    )
+    if out_dir is not None:
+        write_outputs(outcome, out_dir)
+    return outcome
+
+
+def _job_notes(job: Any, placed: PlacedPositions) -> list[str]:
+    """What the validation of this job does not cover."""
     notes = []
     if placed.labels:
         notes.append(
@@ -414,6 +430,12 @@ def validate_job(
         notes.append(
             "the job jumps: joint speeds are checked between positions in the order they are written"
         )
+    return notes
+
+
+def _job_facts(path: Path, job: Any, cell: Any, placed: PlacedPositions) -> list[tuple[str, str]]:
+    """The report's facts of a validation: job, cell, positions, moves, groups, the first position."""
+    ok = placed.found
     moves = sum(1 for ins in job.instructions if getattr(ins, "op", "") == "move")
     facts = [
         ("job", f"{path} (//NAME {job.name})"),
@@ -434,10 +456,4 @@ def validate_job(
                 + " deg",
             )
         )
-    data = ReportData(f"Validation of {job.name}", checks, facts, notes, plots, scene, now())
-    outcome = Outcome(
-        data, job=path, facts={"command": "validate", "cell": str(cell.path) if cell.path else None}
-    )
-    if out_dir is not None:
-        write_outputs(outcome, out_dir)
-    return outcome
+    return facts

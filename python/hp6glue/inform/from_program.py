@@ -372,23 +372,7 @@ def job_from_program(
     ]  # fmt: skip
     commands = _move_commands(moves, n)
     linear = np.array([c in _LINEAR for c in commands], dtype=bool)
-    v = _per_point(tcp_speed_m_s, n, "tcp_speed_m_s")
-    vj = _per_point(joint_speed_pct, n, "joint_speed_pct")
-    if linear.any():
-        if v is None:
-            raise InputError("linear moves need tcp_speed_m_s", field="tcp_speed_m_s")
-        if v_unit not in V_UNITS:
-            raise InputError(
-                f"v_unit must be given explicitly as one of {', '.join(V_UNITS)} (the controller's V= unit), "
-                f"got {v_unit!r}",
-                field="v_unit",
-            )
-    if (~linear).any() and vj is None:
-        raise InputError("joint moves need joint_speed_pct", field="joint_speed_pct")
-    speeds = [
-        Speed("V", float(v[i]) * 1000.0 * V_UNITS[v_unit]) if linear[i] else Speed("VJ", float(vj[i]))  # type: ignore[index]
-        for i in range(n)
-    ]
+    speeds = _speeds(linear, tcp_speed_m_s, joint_speed_pct, v_unit)
     levels = _per_point(pl, n, "pl", dtype=np.int64)
     moves_out = [
         Move(commands[i], (PosRef("C", i),), speeds[i], None if levels is None else int(levels[i]))
@@ -406,6 +390,33 @@ def job_from_program(
         groups=((group,),),
         v_unit=v_unit if linear.any() else None,  # type: ignore[arg-type]
     )
+
+
+def _speeds(
+    linear: NDArray[np.bool_],
+    tcp_speed_m_s: float | ArrayLike | None,
+    joint_speed_pct: float | ArrayLike | None,
+    v_unit: str | None,
+) -> list[Speed]:
+    """Each move's speed: ``V=`` (m/s converted to ``v_unit``) of the linear moves, ``VJ=`` of the others."""
+    n = len(linear)
+    v = _per_point(tcp_speed_m_s, n, "tcp_speed_m_s")
+    vj = _per_point(joint_speed_pct, n, "joint_speed_pct")
+    if linear.any():
+        if v is None:
+            raise InputError("linear moves need tcp_speed_m_s", field="tcp_speed_m_s")
+        if v_unit not in V_UNITS:
+            raise InputError(
+                f"v_unit must be given explicitly as one of {', '.join(V_UNITS)} (the controller's V= unit), "
+                f"got {v_unit!r}",
+                field="v_unit",
+            )
+    if (~linear).any() and vj is None:
+        raise InputError("joint moves need joint_speed_pct", field="joint_speed_pct")
+    return [
+        Speed("V", float(v[i]) * 1000.0 * V_UNITS[v_unit]) if linear[i] else Speed("VJ", float(vj[i]))  # type: ignore[index]
+        for i in range(n)
+    ]
 
 
 def _position_rows(

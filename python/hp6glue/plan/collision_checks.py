@@ -5,7 +5,6 @@ record per clear segment, each with its margin (mm)."""
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -14,7 +13,7 @@ from numpy.typing import NDArray
 from ..checks import Check
 from ..collision import Scene
 from .checks import CONTACT_MARGIN_MM, margin_check
-from .model import MOVJ, where_segment
+from .model import MOVJ, Motions, where_segment
 
 if TYPE_CHECKING:
     from ..cell import Cell
@@ -32,21 +31,12 @@ def _contact(where: str, detail: str) -> Check:
     return Check.result("collision", False, margin=CONTACT_MARGIN_MM, unit="mm", where=where, detail=detail)
 
 
-def collision_checks(
-    scene: Scene,
-    cell: Cell,
-    tp: ToolPath,
-    motion: Sequence[str],
-    q: Array,
-    good: NDArray[np.bool_],
-    dense_q: list[Array],
-    dense_seg: list[NDArray[np.intp]],
-) -> list[Check]:
+def collision_checks(scene: Scene, cell: Cell, tp: ToolPath, motions: Motions) -> list[Check]:
     """Contacts along every motion (continuous), clearance to the environment and nozzle stand-off at the
     waypoints, each with its margin.
 
-    ``q`` (M, 6) rad are the waypoints' solutions (``good`` where solved); ``dense_q`` / ``dense_seg`` the
-    solved states of each MOVL stretch and the segment of each."""
+    ``motions``: the waypoints' solutions and the solved states along each MOVL stretch."""
+    q, good = motions.q, motions.good
     names = scene.body_names
     nozzle = next((n for n in names if n.endswith("_nozzle")), None)
     out, clear_at = _waypoint_checks(scene, cell, tp, q, good, nozzle)
@@ -56,13 +46,13 @@ def collision_checks(
     if over_glass is not None:
         scene.set_clearance(over_glass, "glass", 0.0)
     try:
-        hits, hit_segments = _motion_contacts(scene, tp, motion, q, good, dense_q, dense_seg)
+        hits, hit_segments = _motion_contacts(scene, tp, motions)
     finally:
         if over_glass is not None:
             scene.set_clearance(over_glass, "glass", cell.limits.nozzle_standoff)
     out += hits
     # one record per clear segment too; its margin is the smaller clearance at its two ends
-    for k in range(len(motion) - 1):
+    for k in range(len(motions.motion) - 1):
         if k in hit_segments or not (good[k] and good[k + 1]):
             continue
         ends = clear_at[k : k + 2]
@@ -114,20 +104,13 @@ def _waypoint_checks(
     return out, clear_at
 
 
-def _motion_contacts(
-    scene: Scene,
-    tp: ToolPath,
-    motion: Sequence[str],
-    q: Array,
-    good: NDArray[np.bool_],
-    dense_q: list[Array],
-    dense_seg: list[NDArray[np.intp]],
-) -> tuple[list[Check], set[int]]:
+def _motion_contacts(scene: Scene, tp: ToolPath, motions: Motions) -> tuple[list[Check], set[int]]:
     """Contacts along the MOVL stretches (their dense IK states joined continuously, one record per
     segment) and along the MOVJ moves (joint-linear), and the segments that have one."""
     out: list[Check] = []
     hit_segments: set[int] = set()
-    for qd, seg in zip(dense_q, dense_seg, strict=True):
+    motion, q, good = motions.motion, motions.q, motions.good
+    for qd, seg in zip(motions.dense_q, motions.dense_seg, strict=True):
         if len(qd) < 2:
             continue
         r = scene.check_path(qd, max_step=MOTION_CHECK_STEP, first_only=False)

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from ..cell import Cell
     from ..skill import GunEvent, ToolPath
 
-__all__ = ["MOVJ", "MOVL", "RobotProgram", "where_segment"]
+__all__ = ["MOVJ", "MOVL", "Motions", "RobotProgram", "where_segment"]
 
 Array = NDArray[np.float64]
 
@@ -105,6 +105,27 @@ class RobotProgram:
                 f"{n}: {len(cs) - bad}/{len(cs)} ok, smallest margin {worst.margin_text()} at {worst.where}"
             )
         return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class Motions:
+    """The motions of a program being planned, as the collision checks take them.
+
+    Attributes
+    ----------
+    motion : tuple of str
+        ``"MOVJ"`` or ``"MOVL"`` arriving at each of the M waypoints.
+    q : ndarray (M, 6), rad
+        The waypoints' joint solutions; ``good`` (M,) bool where solved.
+    dense_q, dense_seg : list of ndarray
+        Per MOVL stretch, its densely interpolated solved states (Q, 6) rad and the segment of each (Q,).
+    """
+
+    motion: tuple[str, ...]
+    q: Array
+    good: NDArray[np.bool_]
+    dense_q: list[Array]
+    dense_seg: list[NDArray[np.intp]]
 
 
 def where_segment(tp: ToolPath, k: int) -> str:

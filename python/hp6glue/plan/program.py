@@ -26,7 +26,7 @@ from .checks import (
 )
 from .collision_checks import collision_checks
 from .ik import IkResult, path_ik
-from .model import MOVJ, MOVL, RobotProgram, where_segment
+from .model import MOVJ, MOVL, Motions, RobotProgram, where_segment
 from .path_checks import path_checks
 from .setup import build_scene, robot_for_cell
 
@@ -257,7 +257,7 @@ def plan_program(
     t = _timed(p, "interpolation", t)
     if check_collisions:
         scene = scene if scene is not None else build_scene(cell, p.robot)[0]
-        p.checks += collision_checks(scene, cell, tp, motion, q, good, dense_q, dense_seg)
+        p.checks += collision_checks(scene, cell, tp, Motions(motion, q, good, dense_q, dense_seg))
     else:
         p.checks.append(
             Check.skipped("collision", "collision checks were switched off (check_collisions=False)")
