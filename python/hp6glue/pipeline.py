@@ -290,6 +290,16 @@ def _run_facts(
     return facts
 
 
+def _require_inputs(recording: str | os.PathLike[str], *others: str | os.PathLike[str] | None) -> Path:
+    """The recording's path; an InputError when it or another input (cell file, DXF, glass mesh,
+    calibration, tracker field calibration, in that order; None: not given) is missing or unreadable."""
+    rec = require_file(recording, "recording")
+    for p, what in zip(others, ("cell file", "DXF", "glass mesh", "calibration", "tracker field calibration"),
+                       strict=True):  # fmt: skip
+        require_file(p, what)
+    return rec
+
+
 def _run_outcome(
     data: ReportData, cell: Cell, tp: ToolPath, program: RobotProgram, fidelity: Fidelity | None,
     written: list[Path], progress: Progress,
@@ -329,10 +339,7 @@ def run_pipeline(
     from . import plan, skill
     from .cad import read_bead_path
 
-    rec = require_file(recording, "recording")
-    for p, what in ((cell_path, "cell file"), (dxf, "DXF"), (mesh, "glass mesh"), (calibration, "calibration"),
-                    (field_calibration, "tracker field calibration")):  # fmt: skip
-        require_file(p, what)
+    rec = _require_inputs(recording, cell_path, dxf, mesh, calibration, field_calibration)
     progress = progress or Progress(RUN_STAGES, enabled=False)
     notes: list[str] = []
     with progress.stage("cell"):

@@ -362,14 +362,7 @@ def job_from_program(
         raise InputError(f"positions must have shape (N, 6), got {values.shape}", field="positions")
     n = values.shape[0]
     postype = postype.upper()
-    rows, flags = _position_rows(values, postype, rconf, rconf_length)
-    if postype == "USER" and user is None:
-        raise InputError("postype USER needs a user frame number", field="user")
-    pos_list = [
-        Position("C", i, rows[i], postype=postype, tool=tool, user=user if postype == "USER" else None,
-                 rconf=None if flags is None else flags[i])
-        for i in range(n)
-    ]  # fmt: skip
+    pos_list = _position_table(values, postype, rconf, rconf_length, tool, user)
     commands = _move_commands(moves, n)
     linear = np.array([c in _LINEAR for c in commands], dtype=bool)
     speeds = _speeds(linear, tcp_speed_m_s, joint_speed_pct, v_unit)
@@ -380,16 +373,9 @@ def job_from_program(
     ]
     # the job states its V= unit, so whoever reads it back (job show --check, validate) knows it
     head: list[Instruction] = [v_unit_comment(v_unit)] if linear.any() else []  # type: ignore[arg-type]
-    return Job(
-        name=name,
-        positions=pos_list,
-        instructions=head + _interleave(moves_out, events),
-        date=date,
-        comment=comment,
-        attributes=tuple(attributes),
-        groups=((group,),),
-        v_unit=v_unit if linear.any() else None,  # type: ignore[arg-type]
-    )
+    return Job(name=name, positions=pos_list, instructions=head + _interleave(moves_out, events), date=date,
+               comment=comment, attributes=tuple(attributes), groups=((group,),),
+               v_unit=v_unit if linear.any() else None)  # type: ignore[arg-type]  # fmt: skip
 
 
 def _speeds(
@@ -417,6 +403,21 @@ def _speeds(
         Speed("V", float(v[i]) * 1000.0 * V_UNITS[v_unit]) if linear[i] else Speed("VJ", float(vj[i]))  # type: ignore[index]
         for i in range(n)
     ]
+
+
+def _position_table(
+    values: NDArray[Any], postype: str, rconf: ArrayLike | None, rconf_length: int, tool: int | None,
+    user: int | None,
+) -> list[Position]:  # fmt: skip
+    """The job's C positions, one per row of ``values``."""
+    rows, flags = _position_rows(values, postype, rconf, rconf_length)
+    if postype == "USER" and user is None:
+        raise InputError("postype USER needs a user frame number", field="user")
+    return [
+        Position("C", i, rows[i], postype=postype, tool=tool, user=user if postype == "USER" else None,
+                 rconf=None if flags is None else flags[i])
+        for i in range(len(rows))
+    ]  # fmt: skip
 
 
 def _position_rows(

@@ -18,6 +18,7 @@ from ..collision import Scene
 from ..motion import interpolate_movl, spin_about_tool_z
 from ..robot import Robot
 from .checks import (
+    TINY,
     joint_limit_distance,
     joint_speed_margin_pct,
     joint_speed_ratio,
@@ -40,6 +41,8 @@ Array = NDArray[np.float64]
 
 #: Spin (rad) below which planning counts a waypoint's spin as the demonstrated one.
 SPIN_UNCHANGED = 1e-9
+#: Position step (m) at which MOVL segments are interpolated for the checks between waypoints.
+INTERPOLATION_STEP = 0.002
 
 
 @dataclass
@@ -145,13 +148,13 @@ def _speed_checks(
                                      f"V = {v * 1e3:.1f} mm/s"))  # fmt: skip
         if not (good[k] and good[k - 1]):
             continue
-        dur = float(np.linalg.norm(T_cmd[k, :3, 3] - T_cmd[k - 1, :3, 3])) / max(v, 1e-9)
+        dur = float(np.linalg.norm(T_cmd[k, :3, 3] - T_cmd[k - 1, :3, 3])) / max(v, TINY)
         dq = np.abs(q[k] - q[k - 1])
         # a short segment with a big rotation: the controller limits by the joint speed anyway,
         # but the demonstrated speed would not be met there
         ratio, j = joint_speed_ratio(dq, dur, vel)
         p.checks.append(margin_check("joint_speed", joint_speed_margin_pct(ratio), "%", where,
-                                     f"joint {p.robot.joint_names[j]} at {math.degrees(dq[j] / max(dur, 1e-9)):.0f} deg/s"))  # fmt: skip
+                                     f"joint {p.robot.joint_names[j]} at {math.degrees(dq[j] / max(dur, TINY)):.0f} deg/s"))  # fmt: skip
         p.checks.append(
             margin_check("joint_step", math.degrees(lim.max_joint_step - float(dq.max())), "deg", where)
         )
@@ -217,7 +220,7 @@ def plan_program(
     robot: Robot | None = None,
     scene: Scene | None = None,
     check_collisions: bool = True,
-    interpolation_step: float = 0.002,
+    interpolation_step: float = INTERPOLATION_STEP,
 ) -> RobotProgram:
     """Tool path + cell -> a checked robot program.
 
@@ -287,7 +290,7 @@ def replan(
     robot: Robot | None = None,
     scene: Scene | None = None,
     check_collisions: bool = True,
-    interpolation_step: float = 0.002,
+    interpolation_step: float = INTERPOLATION_STEP,
 ) -> RobotProgram:
     """Re-plan with other adjustments (the paper's simulate-and-adjust loop).
 
