@@ -53,7 +53,7 @@ def test_relative_angle_and_spin_about_tool_z():
     T = _poses(rng, 20)
     spin = rng.uniform(-math.pi, math.pi, 20)
     Ts = motion.spin_about_tool_z(T, spin)
-    ref = (Rotation.from_matrix(T[:, :3, :3]) * Rotation.from_euler("z", spin)).as_matrix()
+    ref = (Rotation.from_matrix(T[:, :3, :3]) * Rotation.from_euler("z", spin[:, None])).as_matrix()
     np.testing.assert_allclose(Ts[:, :3, :3], ref, atol=1e-12)
     np.testing.assert_array_equal(Ts[:, :3, 3], T[:, :3, 3])
     np.testing.assert_allclose(motion.relative_angle(T[:, :3, :3], Ts[:, :3, :3]), np.abs(spin), atol=1e-9)
