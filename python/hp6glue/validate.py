@@ -23,14 +23,8 @@ from typing import Any
 import numpy as np
 
 from .checks import Check
-from .plan.checks import (
-    TINY,
-    joint_limit_distance,
-    joint_speed_margin_pct,
-    joint_speed_ratio,
-    margin_check,
-    wrist_singularity_distance,
-)
+from .plan import checks as per_configuration
+from .plan.checks import margin_check
 
 __all__ = [
     "MOTION_CHECKS",
@@ -279,14 +273,16 @@ def motion_checks(job: Any, cell: Any, robot: Any, placed: PlacedPositions) -> l
     qf = placed.q[found]
     lab = [lb for lb, ok in zip(labels, found, strict=True) if ok]
     lim = robot.limits
-    dist, joint = joint_limit_distance(qf, lim.lower, lim.upper, cell.limits.joint_limit_margin)  # (K,) rad
+    dist, joint = per_configuration.joint_limit_distance(
+        qf, lim.lower, lim.upper, cell.limits.joint_limit_margin
+    )  # (K,) rad
     k = int(np.argmin(dist))
     margin_deg = math.degrees(cell.limits.joint_limit_margin)
     checks.append(
         margin_check("joint_limits", math.degrees(float(dist[k])), "deg", lab[k],
                      f"joint {robot.joint_names[int(joint[k])]} (beyond the {margin_deg:.0f} deg margin)")
     )  # fmt: skip
-    sing = wrist_singularity_distance(qf[:, 4], cell.limits.singularity_margin)
+    sing = per_configuration.wrist_singularity_distance(qf[:, 4], cell.limits.singularity_margin)
     k = int(np.argmin(sing))
     checks.append(
         margin_check("singularity", math.degrees(float(sing[k])), "deg", lab[k], f"|B| = {math.degrees(abs(qf[k, 4])):.1f} deg")
@@ -318,7 +314,7 @@ def _joint_speed_check(job: Any, cell: Any, robot: Any, placed: PlacedPositions)
             if move.command in _LINEAR and "V" in speed:
                 v = speed["V"] / V_UNITS[cell.controller.speed_unit] * 1e-3  # m/s
                 L = float(np.linalg.norm(placed.T_base_tcp[k, :3, 3] - placed.T_base_tcp[prev, :3, 3]))
-                r, j = joint_speed_ratio(dq, L / max(v, TINY), vel)
+                r, j = per_configuration.joint_speed_ratio(dq, L / max(v, per_configuration.TINY), vel)
                 what = (
                     f"{move.command} at V={speed['V']:g} {cell.controller.speed_unit}: joint "
                     f"{robot.joint_names[j]} at {math.degrees(r * vel[j]):.0f} deg/s"
@@ -336,7 +332,9 @@ def _joint_speed_check(job: Any, cell: Any, robot: Any, placed: PlacedPositions)
         )
     if worst is None:
         return Check.result("joint_speed", True, detail="no move between two solved positions")
-    return margin_check("joint_speed", joint_speed_margin_pct(worst[0]), "%", worst[1], worst[2])
+    return margin_check(
+        "joint_speed", per_configuration.joint_speed_margin_pct(worst[0]), "%", worst[1], worst[2]
+    )
 
 
 def _collision_check(cell: Any, robot: Any, qf: np.ndarray, lab: Sequence[str]) -> Check:
