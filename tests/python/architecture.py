@@ -45,18 +45,23 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         "base",
         0,
-        ("", "errors", "io", "_arrays", "_core", "frames", "meshes", "checks"),
+        ("", "errors", "io", "_arrays", "_core", "frames", "motion", "meshes", "checks"),
         "errors, file reading and atomic writes, array checks, mesh files, the Check record; rotations and "
-        "transforms (the C++ core)",
+        "transforms (the C++ core), the MOVL motion model",
     ),
     Stage("kinematics", 1, ("robot", "collision"), "the C++ core's robot kinematics and collision scene"),
     Stage("cell", 1, ("cell",), "the cell configuration (TOML) every stage is given"),
     Stage("capture", 2, ("capture",), "LIBERTY recordings -> Demonstration"),
     Stage("calibrate", 3, ("calibrate",), "pivot, touched points, registration -> Calibration"),
     Stage("cad", 4, ("cad",), "DXF + glass mesh -> BeadPath", isolated=True),
-    Stage("sim", 5, ("sim",), "the simulated world (worker, tracker, field) -> recordings + ground truth"),
+    Stage(
+        "sim",
+        5,
+        ("sim", "capture.simulate"),
+        "the simulated world (worker, tracker, field) -> recordings + ground truth (capture.simulate: its old name)",
+    ),
     Stage("skill", 6, ("skill",), "Demonstration + BeadPath + Calibration + Cell -> ToolPath"),
-    Stage("plan", 7, ("plan",), "ToolPath + Cell -> RobotProgram, every check"),
+    Stage("plan", 7, ("plan", "fidelity"), "ToolPath + Cell -> RobotProgram, every check; fidelity scores"),
     Stage("inform", 8, ("inform",), "Job model, INFORM writer, parser and controller rules", isolated=True),
     Stage("transfer", 9, ("transfer",), "jobs -> controller (removable media, FTP)"),
     Stage("report", 10, ("report",), "rendering: HTML report, plots, SVG", isolated=True),
@@ -66,8 +71,20 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         "compose",
         11,
-        ("pipeline", "validate", "cli", "commands", "__main__"),
+        ("pipeline", "outputs", "validate", "cli", "commands", "__main__"),
         "the pipeline, validate (a job against a cell) and the hp6glue command",
+    ),
+    Stage(
+        "calibrate-plan",
+        11,
+        ("calibrate.tracker_plan",),
+        "the tracker-calibration job: poses planned and checked (plan), written (inform) -> CALIB.JBI + poses.json",
+    ),
+    Stage(
+        "sim-robot",
+        11,
+        ("sim.robot_run",),
+        "a planned job (CALIB.JBI) run by a simulated robot through a tracker field -> recording + ground truth",
     ),
 )
 
@@ -112,44 +129,12 @@ class Violation:
         return f"{self.rule}: {self.module} -> {self.target}"
 
 
-_TRACKER_PLAN = "the tracker-calibration job is planned and written with the later stages; composition, to "
-_TRACKER_PLAN += "move to a composer (pipeline or commands/calibrate.py)"
-_ROBOT_RUN = "the simulated robot run replays a planned program; a test-world harness above the stages, "
-_ROBOT_RUN += "to move beside the pipeline"
-_SIM_REEXPORT = "re-export of the simulator for old callers (from hp6glue.capture import simulate); callers "
-_SIM_REEXPORT += "move to hp6glue.sim"
-
 # Today's breaks, each with why it still exists. Remove an entry when its break is fixed (the test
 # fails on a stale entry); never add one without a reason and an issue that removes it.
 WHITELIST: dict[Violation, str] = {
     Violation("order", "hp6glue.cell", "hp6glue.inform.profiles"): "the cell refuses a controller the INFORM "
     "writer has no profile for and takes its job-name and RCONF lengths from it (issue 15); the profiles are "
     "plain data, to move below the cell (issue 16)",
-    Violation("order", "hp6glue.plan", "hp6glue.inform"): "plan.write_program writes the job itself; "
-    "the program -> job step moves to inform/from_program.py (issue 16, step 3)",
-    Violation("opens-files", "hp6glue.skill", "transfer_skill: Calibration.load"): "transfer_skill loads the "
-    "calibration named in the cell; the pipeline should load it once and pass it (issue 16, calibration wins once)",
-    Violation("rotation-math", "hp6glue.skill", "scipy.spatial.transform"): "SciPy Rotation in registration, "
-    "tilt and waypoint fitting; to move onto frames (one rotation toolkit, issue 16 step 2)",
-    Violation("rotation-math", "hp6glue.skill", "_qmul: quaternion product"): "hand-written (x, y, z, w) "
-    "quaternions in the waypoint slerp test; to use frames.quat_* (w, x, y, z)",
-    Violation("rotation-math", "hp6glue.skill", "_initial_candidates: rotation matrix"): "yaw steps of the "
-    "automatic registration's start poses written as Rz matrices; to use frames.rotvec_to_matrix",
-    Violation("rotation-math", "hp6glue.plan", "scipy.spatial.transform"): "SciPy Rotation/Slerp in the MOVL "
-    "interpolation and fidelity scores; to move onto frames with one MOVL motion model (issue 16 step 2)",
-    Violation("order", "hp6glue.capture.simulate", "hp6glue.sim.demonstration"): _SIM_REEXPORT,
-    Violation("order", "hp6glue.capture.simulate", "hp6glue.sim.field"): _SIM_REEXPORT,
-    Violation("rotation-math", "hp6glue.sim.demonstration", "scipy.spatial.transform"): "simulator truth "
-    "angles via Rotation.from_euler; to use frames",
-    Violation("rotation-math", "hp6glue.sim.robot_run", "scipy.spatial.transform"): "SciPy rotations in "
-    "the simulated robot run; to use frames",
-    Violation("order", "hp6glue.sim.robot_run", "hp6glue.inform"): _ROBOT_RUN,
-    Violation("order", "hp6glue.sim.robot_run", "hp6glue.plan"): _ROBOT_RUN,
-    Violation("order", "hp6glue.sim.robot_run", "hp6glue.pipeline"): _ROBOT_RUN,
-    Violation("order", "hp6glue.calibrate.tracker_plan", "hp6glue.cad"): _TRACKER_PLAN,
-    Violation("order", "hp6glue.calibrate.tracker_plan", "hp6glue.skill"): _TRACKER_PLAN,
-    Violation("order", "hp6glue.calibrate.tracker_plan", "hp6glue.plan"): _TRACKER_PLAN,
-    Violation("order", "hp6glue.calibrate.tracker_plan", "hp6glue.inform"): _TRACKER_PLAN,
 }
 
 # Breaks that branches still in flight bring, seen in their work trees during this session (none now:
