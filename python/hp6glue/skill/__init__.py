@@ -21,10 +21,17 @@ Steps (each a public function, composed by :func:`transfer_skill`):
 Frames and angles follow ``docs/conventions.md``: path frame P = (t, -n x t, -n); ``R_P_T = Ry(travel) @
 Rx(work) @ Rz(spin)``. This package never imports :mod:`hp6glue.plan`.
 
-Modules, in the order of the steps: :mod:`.model` (the data), :mod:`.angles`, :mod:`.paths` (the dense CAD
-path), :mod:`.aligner`, :mod:`.uncertainty` and :mod:`.registration` (step 1), :mod:`.association` (2),
-:mod:`.tilt` and :mod:`.corrections` (the tracker's slow errors), :mod:`.profile` (3), :mod:`.waypoints` (4),
-:mod:`.transfer` (the composition, 5).
+Modules, in the order of the steps: :mod:`.model` (the data handed between steps), :mod:`.angles`,
+:mod:`.paths` (the dense CAD path), :mod:`.aligner`, :mod:`.uncertainty` and :mod:`.registration` (step 1),
+:mod:`.association` (2), :mod:`.tilt` and :mod:`.corrections` (the tracker's slow errors), :mod:`.profile`
+(3), :mod:`.waypoints` (4), :mod:`.beads` (3 to 5 for one bead) and :mod:`.transfer` (the composition). The
+package opens no files and holds no rotation math of its own: the caller passes the Calibration, rotations go
+through :mod:`hp6glue.frames`.
+
+The automatic registration stays here rather than in :mod:`hp6glue.calibrate`: it fits the demonstration to
+the skill stage's dense CAD path (:class:`DensePath`, :func:`paths._lateral`, shared with the association)
+and returns the :class:`Registration` the :class:`ToolPath` carries; the calibrate stage comes before the CAD
+and skill stages, so it could not import them.
 """
 
 from __future__ import annotations
