@@ -36,7 +36,7 @@ and skill stages, so it could not import them.
 
 from __future__ import annotations
 
-from .aligner import _xi
+from .aligner import _xi as _xi  # for the tests (test_skill_registration.py), not the API
 from .angles import angles_to_matrix, matrix_to_angles, path_frames
 from .association import associate, bead_span_from_trigger
 from .model import (
@@ -58,7 +58,8 @@ from .paths import dense_path
 from .profile import apply_adjustments, orientation_profile, speed_profile
 from .registration import register_demonstration
 from .tilt import TiltEstimate, estimate_path_offset, estimate_tilt_error
-from .transfer import _demo_arrays, transfer_skill
+from .transfer import _demo_arrays as _demo_arrays  # for the tests, not the API
+from .transfer import transfer_skill
 from .waypoints import fit_waypoint_orientations, reduce_waypoints
 
 __all__ = [
@@ -92,6 +93,3 @@ __all__ = [
     "transfer_skill",
     "z_basis",
 ]
-
-# used by the tests (tests/python/test_skill_registration.py): not part of the API
-_TEST_HELPERS = (_demo_arrays, _xi)
