@@ -9,37 +9,32 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import frames
+from .. import frames, motion
 from .model import Array
 
-
-def _quat_of(R: Array) -> Array:
-    """(K, 3, 3) -> unit quaternions (K, 4) ``(w, x, y, z)``, sign-continuous along the sequence."""
-    return frames.quat_continuous(frames.matrix_to_quat(R))
+_ENDS = np.array([0.0, 1.0])  # a segment keyed at its two ends, read at travelled fractions
 
 
-def _slerp_error(Q: Array, i: int, j: int, u: Array) -> Array:
-    """Angle (rad) between the MOVL's slerp from Q[i] to Q[j] at the travelled fractions ``u`` and Q[i+1 : j]
-    (quaternions w, x, y, z)."""
-    return frames.quat_angle(frames.quat_slerp(Q[i], Q[j], u), Q[i + 1 : j])
+def _slerp_error(R: Array, i: int, j: int, u: Array) -> Array:
+    """Angle (rad) between the MOVL from dense orientation R[i] to R[j] at the travelled fractions ``u`` and
+    R[i+1 : j] (the motion model of :mod:`hp6glue.motion`)."""
+    return motion.relative_angle(motion.slerp_along(_ENDS, R[[i, j]], u), R[i + 1 : j])
 
 
 def _segment_ok(
-    P: Array, Q: Array, V: Array, i: int, j: int, pos_tol: float, ang_tol: float, speed_tol: float
+    P: Array, R: Array, V: Array, i: int, j: int, pos_tol: float, ang_tol: float, speed_tol: float
 ) -> bool:
     """Whether the MOVL from dense point i to j stays within the tolerances at every dense point between."""
     if j <= i + 1:
         return True
     a, b = P[i], P[j]
-    d = b - a
-    L2 = float(d @ d)
     q = P[i + 1 : j]
-    u = np.clip(((q - a) @ d) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(q))
-    dev = np.linalg.norm(q - (a + u[:, None] * d), axis=1)
+    u = motion.segment_fraction(q, np.broadcast_to(a, q.shape), np.broadcast_to(b, q.shape))
+    dev = np.linalg.norm(q - (a + u[:, None] * (b - a)), axis=1)
     if dev.max() > pos_tol:
         return False
     # MOVL interpolates the orientation in proportion to the travelled fraction
-    if _slerp_error(Q, i, j, u).max() > ang_tol:
+    if _slerp_error(R, i, j, u).max() > ang_tol:
         return False
     seg_v = _segment_speed(P, V, i, j)
     return bool(np.max(np.abs(V[i : j + 1] - seg_v)) <= speed_tol * seg_v)
@@ -89,7 +84,7 @@ def reduce_waypoints(
     ndarray (M,) int, increasing, starting at 0 and ending at K - 1.
     """
     K = len(P)
-    R = _quat_of(np.asarray(R_work_tcp, dtype=np.float64))
+    R = np.asarray(R_work_tcp, dtype=np.float64)
     keep = sorted({int(k) for k in must_keep if 0 < k < K - 1})
     stops = [*keep, K - 1]
     out = [0]
@@ -131,11 +126,7 @@ def _chord_fractions(P: Array, keep: NDArray[np.intp]) -> tuple[NDArray[np.intp]
     (K,) segment index k (from ``keep[k]`` to ``keep[k + 1]``) and (K,) fraction in [0, 1]."""
     K = len(P)
     seg = np.clip(np.searchsorted(keep, np.arange(K), side="right") - 1, 0, len(keep) - 2)
-    a, b = P[keep[seg]], P[keep[seg + 1]]
-    d = b - a
-    L2 = np.sum(d * d, axis=1)
-    u = np.where(L2 > 0, np.sum((P - a) * d, axis=1) / np.where(L2 > 0, L2, 1.0), 0.0)
-    u = np.clip(u, 0.0, 1.0)
+    u = motion.segment_fraction(P, P[keep[seg]], P[keep[seg + 1]])
     u[keep[-1]] = 1.0  # the last kept point ends the last segment
     return seg.astype(np.intp), u
 
@@ -143,8 +134,7 @@ def _chord_fractions(P: Array, keep: NDArray[np.intp]) -> tuple[NDArray[np.intp]
 def _movl_deviation(R_dense: Array, R_wp: Array, seg: NDArray[np.intp], u: Array) -> Array:
     """Rotation vectors (K, 3) of ``R_dense @ inv(slerp of R_wp)``: what the MOVL misses at each dense point
     (in the work frame); ``R_dense`` (K, 3, 3), waypoint orientations ``R_wp`` (M, 3, 3)."""
-    rel = frames.matrix_to_rotvec(np.swapaxes(R_wp[:-1], 1, 2) @ R_wp[1:])
-    interp = R_wp[seg] @ frames.rotvec_to_matrix(rel[seg] * u[:, None])
+    interp = motion.slerp_along(np.arange(len(R_wp), dtype=np.float64), R_wp, seg + u)
     return frames.matrix_to_rotvec(R_dense @ np.swapaxes(interp, 1, 2))
 
 
