@@ -217,6 +217,7 @@ def estimate_path_offset(
     prior: float = 0.004,
     noise: float = 0.004,
     bin_length: float = 0.01,
+    period: float | None = None,
 ) -> tuple[Array, Array]:
     """A smooth offset of the measured tip from the path, as a function of arclength, from the lateral residual.
 
@@ -240,6 +241,11 @@ def estimate_path_offset(
         Knot spacing (m), the offset's scale (m), the lateral noise per bin (m), the bin length (m). The
         defaults were chosen on the shared simulated worlds (hp6glue.sim.worlds 0-6, a model): the hand's
         sideways wander (2 mm, 0.1-0.8 Hz) is what limits the estimate.
+    period : float, optional
+        A closed bead's length (m): the spline is then periodic, so the offset where the bead ends is the one
+        where it starts (the same place under a static field). Without it the along-path component past the
+        last corner is only extrapolated: on the shared worlds that made a spurious ~1 mm shift at the bead's
+        end even with a tracker of white noise only, and the speed ramp there was read 10-20 % slow.
 
     Returns
     -------
@@ -247,6 +253,8 @@ def estimate_path_offset(
     """
     s = np.asarray(s, dtype=np.float64)
     sb, lb, Jb = _bin_means(s, bin_length, np.asarray(lateral, dtype=np.float64), side)
+    if period is not None:
+        return _periodic_path_offset(s, sb, lb, Jb, period, spacing, prior, noise)
     d = _vector_spline(sb, Jb, spacing)
     cols, A, n = d.cols, d.A, d.n
     H = _spline_ridge(n, prior)
@@ -255,3 +263,29 @@ def estimate_path_offset(
     np.add.at(g, cols, A * (lb / noise**2)[:, None])
     x = np.asarray(np.linalg.solve(H, g), dtype=np.float64).reshape(n, 3)
     return _spline_at(s, d.t0, spacing, x), x
+
+
+def _ring_basis(x: Array, period: float, n: int) -> tuple[NDArray[np.intp], Array]:
+    """The uniform cubic B-spline basis on a ring of ``n`` knots over one ``period``: for each x (N,) the
+    indices (N, 4) of its 4 non-zero basis functions (the last ones wrap onto the first) and their values."""
+    k, B = _bspline_basis(np.mod(x, period), 0.0, period / n, n + 3)
+    return np.mod(k[:, None] + np.arange(4), n), B
+
+
+def _periodic_path_offset(
+    s: Array, sb: Array, lb: Array, Jb: Array, period: float, spacing: float, prior: float, noise: float
+) -> tuple[Array, Array]:
+    """:func:`estimate_path_offset` on a closed bead: the same fit with a periodic spline (bins ``sb``, their
+    mean lateral residuals ``lb`` and side directions ``Jb``)."""
+    n = max(4, round(period / spacing))
+    idx, B = _ring_basis(sb, period, n)
+    cols = (idx[:, :, None] * 3 + np.arange(3)).reshape(len(sb), 12)
+    A = (B[:, :, None] * Jb[:, None, :]).reshape(len(sb), 12)
+    D = np.roll(np.eye(n), -1, axis=1) - 2 * np.eye(n) + np.roll(np.eye(n), 1, axis=1)  # second differences
+    H = np.kron(D.T @ D + np.eye(n), np.eye(3)) / prior**2
+    g = np.zeros(3 * n)
+    np.add.at(H, (cols[:, :, None], cols[:, None, :]), A[:, :, None] * A[:, None, :] / noise**2)
+    np.add.at(g, cols, A * (lb / noise**2)[:, None])
+    x = np.asarray(np.linalg.solve(H, g), dtype=np.float64).reshape(n, 3)
+    kk, BB = _ring_basis(s, period, n)
+    return np.einsum("nj,njc->nc", BB, x[kk]), x

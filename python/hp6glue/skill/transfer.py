@@ -145,17 +145,22 @@ def work_samples(
     paths: Sequence[DensePath],
     cell: Cell,
     notes: list[str],
+    field_corrected: bool = False,
 ) -> WorkSamples:
     """Steps 2 and the corrections: the samples into the work frame, associated with the beads; the tracker's
-    offset along the path and its tilt removed when the cell asks; bead start and end from the gun's trigger
-    when it was recorded."""
+    offset along the path (unless a field calibration already corrected the samples) and its tilt removed when
+    the cell asks; bead start and end from the gun's trigger when it was recorded."""
     proc, io = cell.process, cell.io
     p_work = reg.tip_in_work(p_src, p_sensor)
     R_work = reg.T_work_source[:3, :3] @ R_src
     assocs = associate(t, p_work, paths, min_speed=proc.min_bead_speed)
     if not assocs:
         raise ValidationError("no bead was demonstrated: the gun never moved along a bead path")
-    if proc.estimate_path_offset:
+    if proc.estimate_path_offset and field_corrected:
+        # what is left after the field's correction is the hand's own sideways wander, which the estimate would
+        # read as an offset: on the shared worlds it cost 0.2-0.4 deg of rotation and 0.3-0.6 % of speed
+        notes.append("offset along the path not estimated: the field calibration corrected the samples")
+    elif proc.estimate_path_offset:
         p_work, assocs = _remove_path_offset(t, p_work, assocs, paths, proc, notes)
     if proc.estimate_tilt_error:
         # the z-error model's own terms are fitted with the tilt: its misfit is not the tracker's tilt
@@ -224,6 +229,7 @@ def transfer_skill(
     speed_tol: float = 0.02,
     dense_step: float = 0.0005,
     registration_prior: tuple[Array, Array] | None = None,
+    field_corrected: bool | None = None,
 ) -> ToolPath:
     """Demonstration + CAD bead paths + cell -> :class:`ToolPath` (poses in the work frame).
 
@@ -246,6 +252,9 @@ def transfer_skill(
     registration_prior : (T_work_source (4, 4), covariance (6, 6)), optional
         What a tracker field calibration knows of the source pose (:func:`register_demonstration`'s
         ``prior_T_work_source`` and ``prior_covariance``): the automatic registration only refines within it.
+    field_corrected : bool, optional
+        The samples were corrected by a tracker field calibration (default: when ``registration_prior`` is
+        given): the path offset estimate is then skipped.
 
     Raises
     ------
@@ -261,7 +270,8 @@ def transfer_skill(
     paths = [dense_path(bp, dense_step, bead=i) for i, bp in enumerate(bead_paths)]
     notes: list[str] = []
     reg = register(t, p_src, p_sensor, paths, cell, calibration, registration_prior, notes)
-    samples = work_samples(demonstration, t, p_src, R_src, p_sensor, reg, paths, cell, notes)
+    corrected = registration_prior is not None if field_corrected is None else field_corrected
+    samples = work_samples(demonstration, t, p_src, R_src, p_sensor, reg, paths, cell, notes, corrected)
     dense, waypoints = [], []
     for a in samples.assocs:
         dense.append(dense_bead(a, paths, samples, cell, dense_step, notes))
