@@ -45,9 +45,9 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         "base",
         0,
-        ("", "errors", "io", "_arrays", "_core", "frames", "meshes", "checks"),
-        "errors, file reading and atomic writes, array checks, mesh files, the Check record; rotations and "
-        "transforms (the C++ core)",
+        ("", "errors", "io", "_arrays", "_core", "frames", "meshes", "checks", "controllers"),
+        "errors, file reading and atomic writes, array checks, mesh files, the Check record, the controller "
+        "profiles; rotations and transforms (the C++ core)",
     ),
     Stage("kinematics", 1, ("robot", "collision"), "the C++ core's robot kinematics and collision scene"),
     Stage("cell", 1, ("cell",), "the cell configuration (TOML) every stage is given"),
@@ -122,9 +122,6 @@ _SIM_REEXPORT += "move to hp6glue.sim"
 # Today's breaks, each with why it still exists. Remove an entry when its break is fixed (the test
 # fails on a stale entry); never add one without a reason and an issue that removes it.
 WHITELIST: dict[Violation, str] = {
-    Violation("order", "hp6glue.cell", "hp6glue.inform.profiles"): "the cell refuses a controller the INFORM "
-    "writer has no profile for and takes its job-name and RCONF lengths from it (issue 15); the profiles are "
-    "plain data, to move below the cell (issue 16)",
     Violation("order", "hp6glue.plan", "hp6glue.inform"): "plan.write_program writes the job itself; "
     "the program -> job step moves to inform/from_program.py (issue 16, step 3)",
     Violation("opens-files", "hp6glue.skill", "transfer_skill: Calibration.load"): "transfer_skill loads the "

@@ -106,14 +106,15 @@ DOCUMENTATION_ONLY = {
 
 def test_every_cell_field_is_read_by_some_stage():
     """A cell key that parses but changes nothing is a trap ([tracker] units and pivot were): each field of
-    the cell's sections is read (``.field``) somewhere in the package outside cell.py."""
+    the cell's sections is read (``.field``) somewhere in the package outside the cell package."""
     import dataclasses
 
     import hp6glue.cell as cell_module
 
     package = ROOT / "python" / "hp6glue"
-    sources = "\n".join(p.read_text(encoding="utf-8") for p in package.rglob("*.py") if p.name != "cell.py")
-    cell_source = (package / "cell.py").read_text(encoding="utf-8")  # a section's own methods count too
+    cell_dir = package / "cell"
+    sources = "\n".join(p.read_text(encoding="utf-8") for p in package.rglob("*.py") if cell_dir not in p.parents)
+    cell_source = (cell_dir / "model.py").read_text(encoding="utf-8")  # a section's own methods count too
     unread = []
     for name in cell_module.__all__:
         cls = getattr(cell_module, name)
