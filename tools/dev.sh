@@ -187,8 +187,8 @@ case "$cmd" in
   lint)
     venv_setup
     "$VENV/bin/python" -m pip install -q ruff clang-format "mypy>=1.8"
-    "$VENV/bin/ruff" check "$ROOT/python" "$ROOT/tests" "$ROOT/benchmarks"
-    "$VENV/bin/ruff" format --check "$ROOT/python" "$ROOT/tests" "$ROOT/benchmarks"
+    "$VENV/bin/ruff" check "$ROOT/python" "$ROOT/tests" "$ROOT/benchmarks" "$ROOT/examples"
+    "$VENV/bin/ruff" format --check "$ROOT/python" "$ROOT/tests" "$ROOT/benchmarks" "$ROOT/examples"
     find "$ROOT/cpp" "$ROOT/tests/cpp" "$ROOT/examples" -name '*.[ch]pp' -print0 |
       xargs -0 "$VENV/bin/clang-format" --dry-run --Werror
     # typecheck: the package's sources with the settings of [tool.mypy] in pyproject.toml
