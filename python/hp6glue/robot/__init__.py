@@ -10,18 +10,20 @@ flange face), so ``robot.fk(q)`` is ``T_R_E``. See docs/kinematics.md for every 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
-from functools import cached_property
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
+from typing import Any, Generic, TypeVar, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _core
-from ._arrays import as_batch as _batch
-from .errors import InputError
-from .io import display_name, read_input_bytes, read_input_text
+from .. import _core
+from .._arrays import as_batch as _batch
+from ..errors import InputError
+from ..io import display_name, read_input_text
+from .pulses import Pulses
+from .solutions import IkSolutions, JointLimits, NumericIk, PathIkResult, RconfConvention
 
 __all__ = [
     "PATH_STATUS",
@@ -44,6 +46,7 @@ IK_SOLVER = ("none", "closed_form", "kdl_lma", "kdl_nr_jl")
 _SOLVER_CODE = {"lma": 2, "nr_jl": 3}
 
 Array = NDArray[np.float64]
+T = TypeVar("T")
 
 
 def hp6_urdf_path() -> Path:
@@ -63,243 +66,24 @@ def robot_frame_offset(urdf: str | Path | None = None, base: str = "base_link") 
     return model.T_base_robot_frame
 
 
-@dataclass(frozen=True)
-class JointLimits:
-    """Joint limits, one entry per movable joint (rad, rad/s; m, m/s for prismatic joints).
+class _ModelValue(Generic[T]):
+    """A read-only attribute of :class:`Robot` taken from its C++ model's attribute of the same name."""
 
-    Attributes
-    ----------
-    lower, upper, velocity : ndarray, shape (dof,)
-    """
+    def __init__(self, convert: Callable[[Any], T], doc: str) -> None:
+        self.convert = convert
+        self.__doc__ = doc
 
-    lower: Array
-    upper: Array
-    velocity: Array
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
 
-
-@dataclass(frozen=True)
-class RconfConvention:
-    """How the NX100 ``RCONF l,m,n,o,p,q`` flags are computed (every choice is [U]; see docs/kinematics.md).
-
-    Attributes
-    ----------
-    flip_rule : {"b_sign", "r_range"}
-        ``l`` (0 Flip, 1 No-flip). "b_sign" (default): Flip when B >= 0, so the natural tool-down teach pose
-        (R = 0, B = -90 deg) is No-flip as in Yaskawa's "1,0,0" sample. "r_range": Flip when
-        -90 < R <= 90 deg (the NX100 manual's sentence read literally).
-    invert_flip, invert_elbow, invert_front : bool
-        Swap the meaning of ``l``, ``m`` (default Upper = elbow on the zero-pose side of the shoulder to
-        wrist-centre line) or ``n`` (default Front = wrist centre on the reach side of the S axis).
-    turn_threshold : float
-        rad; ``o, p, q`` (R, T, S) are 1 when ``|angle| >= turn_threshold`` (default 180 deg).
-    turn_signed : bool
-        If True the turn flags use ``angle >= turn_threshold`` instead of the absolute value.
-    """
-
-    flip_rule: str = "b_sign"
-    invert_flip: bool = False
-    invert_elbow: bool = False
-    invert_front: bool = False
-    turn_threshold: float = np.pi
-    turn_signed: bool = False
-
-    def kwargs(self) -> dict:
-        return {
-            "flip_rule": self.flip_rule,
-            "invert_flip": self.invert_flip,
-            "invert_elbow": self.invert_elbow,
-            "invert_front": self.invert_front,
-            "turn_threshold": self.turn_threshold,
-            "turn_signed": self.turn_signed,
-        }
-
-
-@dataclass
-class IkSolutions:
-    """Every IK solution of N poses in K slots (8 branches x turn alternatives).
-
-    Attributes
-    ----------
-    q : ndarray (N, K, 6), rad
-        NaN where the slot's branch does not reach the pose.
-    valid : ndarray (N, K) bool
-        The branch reaches the pose and the solution is inside the joint limits.
-    exists : ndarray (N, K) bool
-        The branch reaches the pose (limits not checked).
-    limit_margin : ndarray (N, K), rad
-        Distance of the nearest joint to its nearest limit (< 0 outside).
-    wrist_singularity, elbow_singularity : ndarray (N, K), rad
-        |B| from 0/180 deg; angle of the elbow from stretched/folded.
-    shoulder_singularity : ndarray (N, K), m
-        Distance of the wrist centre from the S axis.
-    solver : ndarray (N, K) uint8
-        Index into ``IK_SOLVER`` ("closed_form", "kdl_lma", ...): which solver produced each solution.
-    status : ndarray (N,) uint8
-        Index into ``IK_STATUS``: "ok", "unreachable" or "out_of_limits".
-    slots : ndarray (K, 4) int
-        Per slot: shoulder (0 front, 1 rear), elbow (0 upper, 1 lower), wrist (0: theta_B >= 0), turn mask
-        (bit j: the other turn of ``turn_joints[j]``).
-    turn_joints : list of int
-        Joints with more than 360 deg of range (HP6: U and T).
-    """
-
-    q: Array
-    valid: NDArray[np.bool_]
-    exists: NDArray[np.bool_]
-    limit_margin: Array
-    wrist_singularity: Array
-    shoulder_singularity: Array
-    elbow_singularity: Array
-    solver: NDArray[np.uint8]
-    status: NDArray[np.uint8]
-    slots: NDArray[np.int_]
-    turn_joints: list[int]
-    _robot: Robot = field(repr=False)
-
-    @property
-    def reachable(self) -> NDArray[np.bool_]:
-        """(N,) at least one branch reaches the pose."""
-        return self.status != 1
-
-    @property
-    def ok(self) -> NDArray[np.bool_]:
-        """(N,) at least one valid solution."""
-        return self.status == 0
-
-    @property
-    def branch(self) -> NDArray[np.int_]:
-        """(K,) branch index 4 * shoulder + 2 * elbow + wrist of each slot."""
-        return 4 * self.slots[:, 0] + 2 * self.slots[:, 1] + self.slots[:, 2]
-
-    @cached_property
-    def rconf(self) -> NDArray[np.int8]:
-        """(N, K, 6) RCONF l, m, n, o, p, q of each solution (-1 where the slot has no solution)."""
-        N, K = self.valid.shape
-        flags = self._robot.rconf(np.nan_to_num(self.q.reshape(-1, 6))).reshape(N, K, 6)
-        flags[~self.exists] = -1
-        return flags
-
-    def select_rconf(self, flags: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
-        """Pick, per pose, the valid solution whose RCONF equals ``flags`` (the reverse of :meth:`Robot.rconf`).
-
-        Parameters
-        ----------
-        flags : array_like (6,) or (N, 6)
-            l, m, n, o, p, q. Several solutions can match (RCONF has no flag for U's second turn):
-            the one with the largest limit margin wins.
-
-        Returns
-        -------
-        q : ndarray (N, 6), NaN where no valid solution has these flags
-        found : ndarray (N,) bool
-        """
-        f = np.broadcast_to(np.asarray(flags, dtype=np.int8), (len(self.q), 6))
-        match = self.valid & np.all(self.rconf == f[:, None, :], axis=2)
-        return self._pick(match, np.where(match, self.limit_margin, -np.inf))
-
-    def nearest(self, q_ref: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
-        """Per pose, the valid solution nearest (max-norm, rad) to ``q_ref`` (6,) or (N, 6)."""
-        ref = np.broadcast_to(np.asarray(q_ref, dtype=np.float64), (len(self.q), 6))
-        d = np.max(np.abs(self.q - ref[:, None, :]), axis=2)
-        return self._pick(self.valid, np.where(self.valid, -d, -np.inf))
-
-    def _pick(self, mask: NDArray[np.bool_], score: Array) -> tuple[Array, NDArray[np.bool_]]:
-        k = np.argmax(score, axis=1)
-        found = mask[np.arange(len(k)), k]
-        q = self.q[np.arange(len(k)), k].copy()
-        q[~found] = np.nan
-        return q, found
-
-
-@dataclass
-class NumericIk:
-    """Result of the KDL numeric solver: one solution per pose.
-
-    Attributes
-    ----------
-    q : ndarray (N, 6), rad (NaN where it did not converge)
-    converged : ndarray (N,) bool -- FK of ``q`` reproduces the pose within the tolerance
-    in_limits : ndarray (N,) bool -- converged and inside the joint limits
-    seed : ndarray (N, 6) -- where each solve started
-    solver : str -- "kdl_lma" or "kdl_nr_jl"
-    """
-
-    q: Array
-    converged: NDArray[np.bool_]
-    in_limits: NDArray[np.bool_]
-    seed: Array
-    solver: str
-
-
-@dataclass
-class PathIkResult:
-    """Joint solutions along a path of N poses.
-
-    Attributes
-    ----------
-    q : ndarray (N, 6), rad (NaN at poses with no solution at all)
-    spin : ndarray (N,), rad -- rotation about the tool z axis that was used
-    status : ndarray (N,) uint8 -- index into ``PATH_STATUS`` per pose
-    branch : ndarray (N,) int -- closed-form branch (4 * shoulder + 2 * elbow + wrist), -1 none
-    step : ndarray (N,), rad -- largest joint change from the previous pose
-    first_failure : int or None -- index of the first pose that is not "ok"
-    reason : str -- ``PATH_STATUS`` name of that failure ("ok" if none)
-    message : str -- names the index and the reason
-    """
-
-    q: Array
-    spin: Array
-    status: NDArray[np.uint8]
-    branch: NDArray[np.int_]
-    step: Array
-    first_failure: int | None
-    reason: str
-    message: str
-
-    @property
-    def ok(self) -> bool:
-        return self.first_failure is None
-
-
-@dataclass(frozen=True)
-class Pulses:
-    """Joint angles <-> encoder pulses: ``pulse = zero + round(pulses_per_deg * degrees(q))``.
-
-    No public HP6 values exist: take them from the cell configuration or from the controller's RC1G
-    parameters (:meth:`from_rc1g`) and verify against a pose displayed at the pendant.
-    """
-
-    pulses_per_deg: tuple[float, ...]
-    zero_pulse: tuple[float, ...]
-
-    @classmethod
-    def from_rc1g(cls, text_or_path: str | Path, axes: int = 6) -> Pulses:
-        """Read pulses/degree from controller parameter text (ALL.PRM / RC.PRM) or a file path.
-
-        pulses per revolution of axis i = 4096 * RC1G(980 + i) / RC1G(972 + i); zero offsets are 0.
-        """
-        source = "RC1G"
-        text = str(text_or_path)
-        if isinstance(text_or_path, Path) or ("\n" not in text and "=" not in text and Path(text).is_file()):
-            source = str(text_or_path)
-            text = read_input_bytes(text_or_path, "parameters").decode("latin-1")
-        ratios, zeros = _core.kin_pulse_config_from_rc1g(text, axes, source)
-        return cls(tuple(ratios), tuple(zeros))
-
-    def to_pulses(self, q: ArrayLike) -> NDArray[np.int64]:
-        """q (N, dof) or (dof,) rad -> pulses, same shape, int64."""
-        qb, single = _batch(q, (len(self.pulses_per_deg),), "q")
-        p = _core.kin_joints_to_pulses(qb, list(self.pulses_per_deg), list(self.zero_pulse))
-        return p[0] if single else p
-
-    def to_joints(self, pulses: ArrayLike) -> Array:
-        """pulses (N, dof) or (dof,) -> rad."""
-        p = np.ascontiguousarray(pulses, dtype=np.int64)
-        single = p.ndim == 1
-        q = _core.kin_pulses_to_joints(
-            p.reshape(1, -1) if single else p, list(self.pulses_per_deg), list(self.zero_pulse)
-        )
-        return q[0] if single else q
+    @overload
+    def __get__(self, robot: None, owner: type | None = None) -> _ModelValue[T]: ...
+    @overload
+    def __get__(self, robot: Robot, owner: type | None = None) -> T: ...
+    def __get__(self, robot: Robot | None, owner: type | None = None) -> T | _ModelValue[T]:
+        if robot is None:
+            return self
+        return self.convert(getattr(robot._model, self.name))
 
 
 class Robot:
@@ -345,35 +129,18 @@ class Robot:
         """The C++ robot model (pass it to other ``_core`` functions, e.g. the collision scene)."""
         return self._model
 
-    @property
-    def name(self) -> str:
-        return self._model.name
-
-    @property
-    def dof(self) -> int:
-        return self._model.dof
-
-    @property
-    def joint_names(self) -> list[str]:
-        return list(self._model.joint_names)
-
-    @property
-    def link_names(self) -> list[str]:
-        """Every link from base to tip, in order (the rows of :meth:`link_poses`)."""
-        return list(self._model.link_names)
-
-    @property
-    def frame_names(self) -> list[str]:
-        """Frames accepted by ``frame=``: chain links and links fixed to them (e.g. ``flange``)."""
-        return list(self._model.frame_names)
-
-    @property
-    def base(self) -> str:
-        return self._model.base
-
-    @property
-    def tip(self) -> str:
-        return self._model.tip
+    # the chain's names, as the C++ model holds them
+    name = _ModelValue[str](str, "The robot's name (the URDF's ``<robot name>``).")
+    dof = _ModelValue[int](int, "Number of movable joints of the chain.")
+    joint_names = _ModelValue[list[str]](list, "Movable joints from base to tip, in the order of ``q``.")
+    link_names = _ModelValue[list[str]](
+        list, "Every link from base to tip, in order (the rows of :meth:`link_poses`)."
+    )
+    frame_names = _ModelValue[list[str]](
+        list, "Frames accepted by ``frame=``: chain links and links fixed to them (e.g. ``flange``)."
+    )
+    base = _ModelValue[str](str, "The chain's base link.")
+    tip = _ModelValue[str](str, "The chain's tip link (``tool0`` on the bundled HP6: the flange frame E).")
 
     @property
     def T_base_robot_frame(self) -> Array:
