@@ -113,7 +113,9 @@ def test_every_cell_field_is_read_by_some_stage():
 
     package = ROOT / "python" / "hp6glue"
     cell_dir = package / "cell"
-    sources = "\n".join(p.read_text(encoding="utf-8") for p in package.rglob("*.py") if cell_dir not in p.parents)
+    sources = "\n".join(
+        p.read_text(encoding="utf-8") for p in package.rglob("*.py") if cell_dir not in p.parents
+    )
     cell_source = (cell_dir / "model.py").read_text(encoding="utf-8")  # a section's own methods count too
     unread = []
     for name in cell_module.__all__:

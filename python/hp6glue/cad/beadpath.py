@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["BeadPath", "arclength", "polyline_curvature", "polyline_tangents"]
+from .._arrays import Array
 
-Array = NDArray[np.float64]
+__all__ = ["BeadPath", "arclength", "polyline_curvature", "polyline_tangents"]
 
 
 def _unit(v: Array) -> Array:

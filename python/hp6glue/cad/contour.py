@@ -11,9 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
+from .._arrays import Array
 from ..errors import InputError
 
 __all__ = [
@@ -24,8 +25,6 @@ __all__ = [
     "chain_pieces",
     "polyline_self_intersections",
 ]
-
-Array = NDArray[np.float64]
 
 
 def _cross2(a: ArrayLike, b: ArrayLike) -> Array:

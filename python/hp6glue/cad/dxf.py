@@ -17,8 +17,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
+from .._arrays import Array
 from ..errors import InputError
 from ..io import check_input_file, raised_in
 from .contour import PieceSet
@@ -26,7 +26,6 @@ from .contour import PieceSet
 __all__ = ["UNIT_NAMES", "DxfLayer", "read_dxf_layer", "unit_factor"]
 
 log = logging.getLogger(__name__)
-Array = NDArray[np.float64]
 
 # DXF $INSUNITS codes -> metres (the codes of the DXF reference).
 _INSUNITS_M = {

@@ -16,6 +16,7 @@ import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
 
+from .._arrays import Array
 from ..errors import InputError
 from .beadpath import BeadPath
 from .contour import polyline_self_intersections
@@ -23,7 +24,6 @@ from .project import GlassMesh
 
 __all__ = ["bead_from_mesh", "outer_boundary", "top_surface_faces"]
 
-Array = NDArray[np.float64]
 
 # A rim whose chords turn by less than this everywhere is a smooth curve (interpolated by Hermite).
 SMOOTH_TURN_DEG = 15.0

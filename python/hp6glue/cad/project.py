@@ -16,13 +16,12 @@ import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
 
+from .._arrays import Array
 from ..errors import InputError
 from ..meshes import read_mesh
 from .dxf import UNIT_NAMES
 
 __all__ = ["GlassMesh", "ProjectionMiss"]
-
-Array = NDArray[np.float64]
 
 
 def _unit(v: Array) -> Array:

@@ -13,8 +13,9 @@ from collections.abc import Sequence
 
 import numpy as np
 import trimesh
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._arrays import Array
 from ..errors import InputError
 from .beadpath import BeadPath
 from .contour import Contour, chain_pieces, polyline_self_intersections
@@ -24,7 +25,6 @@ from .project import GlassMesh, ProjectionMiss
 __all__ = ["START_RULES", "contours_from_dxf", "project_contour", "read_bead_path"]
 
 log = logging.getLogger(__name__)
-Array = NDArray[np.float64]
 
 START_RULES = ("min_x", "max_x", "min_y", "max_y", "file")
 

@@ -19,40 +19,8 @@ per section), :mod:`~hp6glue.cell.values` (units, bounded values, poses).
 from __future__ import annotations
 
 from .load import cell_from_dict, load_cell
-from .model import (
-    Adjustments,
-    Cell,
-    ControllerConfig,
-    EnvironmentObject,
-    IoConfig,
-    LimitsConfig,
-    ProcessConfig,
-    RangeAdjustment,
-    RegistrationConfig,
-    RobotConfig,
-    ToolConfig,
-    TrackerConfig,
-    WorkpieceConfig,
-    example_cell_path,
-)
+from .model import *  # noqa: F403  (the data classes and example_cell_path, as model.__all__ lists them)
+from .model import __all__ as _model_all
 from .values import pose_matrix
 
-__all__ = [
-    "Adjustments",
-    "Cell",
-    "ControllerConfig",
-    "EnvironmentObject",
-    "IoConfig",
-    "LimitsConfig",
-    "ProcessConfig",
-    "RegistrationConfig",
-    "RangeAdjustment",
-    "RobotConfig",
-    "ToolConfig",
-    "TrackerConfig",
-    "WorkpieceConfig",
-    "cell_from_dict",
-    "example_cell_path",
-    "load_cell",
-    "pose_matrix",
-]
+__all__ = [*_model_all, "cell_from_dict", "load_cell", "pose_matrix"]

@@ -18,6 +18,23 @@ import numpy as np
 
 from .values import Array, setting
 
+__all__ = [
+    "Adjustments",
+    "Cell",
+    "ControllerConfig",
+    "EnvironmentObject",
+    "IoConfig",
+    "LimitsConfig",
+    "ProcessConfig",
+    "RangeAdjustment",
+    "RegistrationConfig",
+    "RobotConfig",
+    "ToolConfig",
+    "TrackerConfig",
+    "WorkpieceConfig",
+    "example_cell_path",
+]
+
 _DATA = Path(__file__).resolve().parents[1] / "data"
 
 #: Position types the INFORM writer produces from a program: RECTAN in the user frame, the base or the

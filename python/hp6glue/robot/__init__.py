@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from dataclasses import fields
 from importlib import resources
 from pathlib import Path
 from typing import Any, Generic, TypeVar, overload
@@ -64,6 +65,12 @@ def robot_frame_offset(urdf: str | Path | None = None, base: str = "base_link") 
     no ``base`` link (its chain base is then taken as the ROBOT frame). Shape (4, 4), metres."""
     model = Robot.from_urdf(urdf or hp6_urdf_path(), base=base)
     return model.T_base_robot_frame
+
+
+def _from_core(cls: Callable[..., T], d: dict, **given: Any) -> T:
+    """A result data class from the C++ core's dict: every field the dict has, except those ``given``."""
+    names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+    return cls(**{k: d[k] for k in names if k in d and k not in given}, **given)
 
 
 class _ModelValue(Generic[T]):
@@ -274,16 +281,9 @@ class Robot:
         return sols
 
     def _solutions(self, d: dict, turns: bool) -> IkSolutions:
-        return IkSolutions(
-            q=d["q"],
-            valid=d["valid"],
-            exists=d["exists"],
-            limit_margin=d["limit_margin"],
-            wrist_singularity=d["wrist_singularity"],
-            shoulder_singularity=d["shoulder_singularity"],
-            elbow_singularity=d["elbow_singularity"],
-            solver=d["solver"],
-            status=d["status"],
+        return _from_core(
+            IkSolutions,
+            d,
             slots=_core.kin_ik_slots(self._model, turns),
             turn_joints=self.turn_joints if turns else [],
             _robot=self,
@@ -441,16 +441,8 @@ class Robot:
             -1 if start_branch is None else int(start_branch),
         )
         ff = d["first_failure"]
-        return PathIkResult(
-            q=d["q"],
-            spin=d["spin"],
-            status=d["status"],
-            branch=d["branch"],
-            step=d["step"],
-            first_failure=None if ff < 0 else int(ff),
-            reason=PATH_STATUS[d["reason"]],
-            message=d["message"],
-        )
+        reason = PATH_STATUS[d["reason"]]
+        return _from_core(PathIkResult, d, first_failure=None if ff < 0 else int(ff), reason=reason)
 
     # ---- margins (for checks and the report) ----------------------------------------------------
     def margins(self, q: ArrayLike) -> dict[str, Array]:
