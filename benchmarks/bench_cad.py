@@ -23,7 +23,7 @@ import numpy as np
 import trimesh
 
 from hp6glue.cad import GlassMesh, example_window, read_bead_path
-from hp6glue.cad.contour import chain_pieces
+from hp6glue.cad.chain import chain_pieces
 from hp6glue.cad.dxf import read_dxf_layer
 from hp6glue.cad.read import contours_from_dxf, project_contour
 

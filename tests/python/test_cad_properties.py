@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hp6glue.cad import BeadPath, contours_from_dxf
-from hp6glue.cad.contour import PieceSet, chain_pieces
+from hp6glue.cad.chain import chain_pieces
+from hp6glue.cad.contour import PieceSet
 
 
 def rounded_rectangle_pieces(w, h, r, angle, tx, ty, splits, rng):

@@ -12,7 +12,8 @@ from importlib import resources
 from pathlib import Path
 
 from .beadpath import BeadPath
-from .contour import Contour, Gap, chain_pieces
+from .chain import Gap, chain_pieces
+from .contour import Contour
 from .project import GlassMesh, ProjectionMiss
 from .read import contours_from_dxf, project_contour, read_bead_path
 

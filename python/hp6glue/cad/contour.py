@@ -1,5 +1,6 @@
 """Exact 2D contours (lines and circular arcs as bulge polylines) in the DXF plane of the work frame W:
-chaining entities into contours, direction and start point, inward offset, flattening, self-intersection.
+direction and start point, inward offset, flattening, self-intersection (chaining entities into contours:
+:mod:`hp6glue.cad.chain`).
 
 A segment from vertex ``v_i`` to ``v_{i+1}`` carries a bulge ``b_i = tan(theta_i / 4)``, ``theta_i`` the signed
 sweep of the arc (counter-clockwise > 0); ``b_i = 0`` is a straight line. This is the DXF LWPOLYLINE form:
@@ -11,20 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from .._arrays import Array
 from ..errors import InputError
 
-__all__ = [
-    "ChainResult",
-    "Contour",
-    "Gap",
-    "PieceSet",
-    "chain_pieces",
-    "polyline_self_intersections",
-]
+__all__ = ["Contour", "PieceSet", "polyline_self_intersections"]
 
 
 def _cross2(a: ArrayLike, b: ArrayLike) -> Array:
@@ -314,8 +308,48 @@ class Contour:
         if not self.closed:
             raise InputError(f"an inward offset needs a closed contour; this one is open{where}")
         ccw = self.signed_area() > 0
-        base = self if ccw else self.reversed()
-        d = float(distance)
+        seg = _OffsetSegments.of(self if ccw else self.reversed(), float(distance), chord_tol, where)
+        starts, ends, joins = seg.trim_corners(chord_tol)
+        verts, bulges = seg.assemble(starts, ends, joins)
+        out = Contour(np.array(verts), np.array(bulges), True, self.sources)
+        hits = polyline_self_intersections(out.flatten(chord_tol), closed=True)
+        if hits.shape[0]:
+            raise InputError(
+                f"{seg.what} self-intersects near {_fmt_mm(hits[0])}"
+                f"{f' (and {hits.shape[0] - 1} more places)' if hits.shape[0] > 1 else ''}: "
+                f"the contour has a neck or feature narrower than twice the offset{where}"
+            )
+        return out if ccw else out.reversed()
+
+
+@dataclass
+class _OffsetSegments:
+    """The segments of a counter-clockwise contour and their offsets by ``d`` toward the inside (the steps of
+    :meth:`Contour.offset_inward`): ends ``a``, ``b`` (S, 2), arc sweeps, centres and radii, chord directions
+    ``u`` and lengths, the offset radii and ends ``oa``, ``ob``, and the tangents at both ends."""
+
+    d: float
+    where: str
+    a: Array
+    b: Array
+    theta: Array
+    centre: Array
+    is_arc: NDArray[np.bool_]
+    u: Array
+    clen: Array
+    new_r: Array
+    oa: Array
+    ob: Array
+    t_start: Array
+    t_end: Array
+
+    @property
+    def what(self) -> str:
+        return f"inward offset of {self.d * 1e3:.3f} mm"
+
+    @classmethod
+    def of(cls, base: Contour, d: float, chord_tol: float, where: str) -> _OffsetSegments:
+        """Step 1: every segment moved by ``d``: lines along their left normal, arcs to a new radius."""
         a, b = base.segment_ends()
         theta, radius, centre, _ = base.arc_data()
         is_arc = np.abs(base.bulges) > 1e-12
@@ -336,49 +370,47 @@ class Contour:
             scale = np.where(is_arc, new_r / radius, 1.0)[:, None]
         oa = np.where(is_arc[:, None], centre + (a - centre) * scale, a + d * left)
         ob = np.where(is_arc[:, None], centre + (b - centre) * scale, b + d * left)
-        S = base.n_segments
-        # Tangent directions at segment starts and ends.
         t_start = _seg_tangent(a, centre, theta, is_arc, u, at_start=True)
         t_end = _seg_tangent(b, centre, theta, is_arc, u, at_start=False)
-        verts: list[Array] = []
-        bulges: list[float] = []
-        starts = oa.copy()
-        ends = ob.copy()
+        return cls(d, where, a, b, theta, centre, is_arc, u, clen, new_r, oa, ob, t_start, t_end)
+
+    def trim_corners(self, chord_tol: float) -> tuple[Array, Array, dict[int, tuple[Array, float]]]:
+        """Step 2: where neighbouring offsets no longer meet: trim both at their intersection at a convex
+        corner; a round join (its start and bulge, by segment) at a reflex one. Returns starts, ends, joins."""
+        starts, ends = self.oa.copy(), self.ob.copy()
         joins: dict[int, tuple[Array, float]] = {}
+        S = self.a.shape[0]
         for i in range(S):
             j = (i + 1) % S
             if np.linalg.norm(ends[i] - starts[j]) <= max(chord_tol * 1e-3, 1e-12):
                 continue
-            turn = np.arctan2(_cross2(t_end[i], t_start[j]), np.dot(t_end[i], t_start[j]))
-            corner = b[i]
-            if turn > 0:
-                # Convex corner (left turn): the offset neighbours overlap; trim both at their intersection.
-                x = _intersect(
-                    oa[i],
-                    ob[i],
-                    is_arc[i],
-                    centre[i],
-                    new_r[i],
-                    oa[j],
-                    ob[j],
-                    is_arc[j],
-                    centre[j],
-                    new_r[j],
-                    corner,
-                )
-                if x is None:
-                    raise InputError(
-                        f"inward offset of {d * 1e3:.3f} mm self-intersects at the corner {_fmt_mm(corner)}{where}"
-                    )
-                ends[i] = x
-                starts[j] = x
-            else:
-                # Reflex corner: round join around the corner, clockwise.
+            turn = np.arctan2(_cross2(self.t_end[i], self.t_start[j]), np.dot(self.t_end[i], self.t_start[j]))
+            if turn <= 0:  # reflex corner: round join around the corner, clockwise
                 joins[i] = (ends[i], float(np.tan(turn / 4.0)))
-        for i in range(S):
+                continue
+            # Convex corner (left turn): the offset neighbours overlap; trim both at their intersection.
+            c, r = self.centre, self.new_r
+            x = _intersect(self.oa[i], self.ob[i], self.is_arc[i], c[i], r[i],
+                           self.oa[j], self.ob[j], self.is_arc[j], c[j], r[j], self.b[i])  # fmt: skip
+            if x is None:
+                raise InputError(
+                    f"{self.what} self-intersects at the corner {_fmt_mm(self.b[i])}{self.where}"
+                )
+            ends[i] = x
+            starts[j] = x
+        return starts, ends, joins
+
+    def assemble(
+        self, starts: Array, ends: Array, joins: dict[int, tuple[Array, float]]
+    ) -> tuple[list[Array], list[float]]:
+        """Step 3: the offset contour's vertices and bulges, refusing a segment the corners ate."""
+        verts: list[Array] = []
+        bulges: list[float] = []
+        a, b, theta = self.a, self.b, self.theta
+        for i in range(a.shape[0]):
             verts.append(starts[i])
-            if is_arc[i]:
-                c = centre[i]
+            if self.is_arc[i]:
+                c = self.centre[i]
                 a0 = np.arctan2(starts[i][1] - c[1], starts[i][0] - c[0])
                 a1 = np.arctan2(ends[i][1] - c[1], ends[i][0] - c[0])
                 sweep = np.mod((a1 - a0) * np.sign(theta[i]), 2 * np.pi) * np.sign(theta[i])
@@ -387,30 +419,21 @@ class Contour:
                 # A trimmed arc whose sweep flipped around has been eaten by the corner: self-intersection.
                 if abs(sweep) > abs(theta[i]) + 1e-9:
                     raise InputError(
-                        f"inward offset of {d * 1e3:.3f} mm self-intersects at the arc from {_fmt_mm(a[i])} "
-                        f"to {_fmt_mm(b[i])}{where}"
+                        f"{self.what} self-intersects at the arc from {_fmt_mm(a[i])} to {_fmt_mm(b[i])}{self.where}"
                     )
                 bulges.append(float(np.tan(sweep / 4.0)))
             else:
-                if np.dot(ends[i] - starts[i], u[i]) <= 0.0 and clen[i] > 0:
+                if np.dot(ends[i] - starts[i], self.u[i]) <= 0.0 and self.clen[i] > 0:
                     raise InputError(
-                        f"inward offset of {d * 1e3:.3f} mm self-intersects at the line from {_fmt_mm(a[i])} to "
-                        f"{_fmt_mm(b[i])}: it is shorter than the offset corners need{where}"
+                        f"{self.what} self-intersects at the line from {_fmt_mm(a[i])} to {_fmt_mm(b[i])}: it "
+                        f"is shorter than the offset corners need{self.where}"
                     )
                 bulges.append(0.0)
             if i in joins:
                 # The round join runs from this segment's end to the next one's start.
                 verts.append(joins[i][0])
                 bulges.append(joins[i][1])
-        out = Contour(np.array(verts), np.array(bulges), True, self.sources)
-        hits = polyline_self_intersections(out.flatten(chord_tol), closed=True)
-        if hits.shape[0]:
-            raise InputError(
-                f"inward offset of {d * 1e3:.3f} mm self-intersects near {_fmt_mm(hits[0])}"
-                f"{f' (and {hits.shape[0] - 1} more places)' if hits.shape[0] > 1 else ''}: "
-                f"the contour has a neck or feature narrower than twice the offset{where}"
-            )
-        return out if ccw else out.reversed()
+        return verts, bulges
 
 
 def _seg_tangent(p: Array, centre: Array, theta: Array, is_arc: Array, u: Array, *, at_start: bool) -> Array:
@@ -504,152 +527,3 @@ def polyline_self_intersections(points: ArrayLike, *, closed: bool, max_report: 
     t = _cross2(a[j] - a[i], db) / _cross2(da, db)
     hits = a[i] + t[:, None] * da
     return hits[:max_report]
-
-
-# ---- chaining ----------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Gap:
-    """A gap between two free ends of chained entities larger than the gap tolerance (metres)."""
-
-    a: Array
-    b: Array
-    distance: float
-
-    def __str__(self) -> str:
-        return f"gap of {self.distance * 1e3:.3f} mm between {_fmt_mm(self.a)} and {_fmt_mm(self.b)}"
-
-
-@dataclass(frozen=True)
-class ChainResult:
-    """The contours found and every gap larger than the tolerance (between free ends)."""
-
-    contours: list[Contour]
-    gaps: list[Gap]
-    open_ends: Array
-
-
-def chain_pieces(pieces: PieceSet, gap_tol: float) -> ChainResult:
-    """Chain pieces end to end into ordered contours.
-
-    Ends closer than ``gap_tol`` (m) join (at their midpoint); order and direction in the file do not matter.
-    Closed pieces are contours of their own. Every free end is reported with the nearest other free end as a
-    :class:`Gap`. Three or more ends meeting at one place (a branch) raise InputError naming the place.
-    """
-    pieces.freeze()
-    V, B, start, count = pieces.vertices, pieces.bulges, pieces.start, pieces.count
-    first, last = V[start], V[start + count - 1]
-    # Chord length of each piece (a lower bound of its length) to tell small pieces from loops.
-    seg = np.linalg.norm(np.diff(V, axis=0), axis=1)
-    chord_sum = np.zeros(len(pieces))
-    multi = count > 2
-    if multi.any():
-        cs = np.concatenate(([0.0], np.cumsum(seg)))
-        chord_sum = cs[start + count - 1] - cs[start]
-    self_closed = (
-        ~pieces.closed
-        & multi
-        & (chord_sum > 10 * gap_tol)
-        & (np.linalg.norm(last - first, axis=1) <= gap_tol)
-    )
-    contours: list[Contour] = []
-    for i in np.flatnonzero(pieces.closed | self_closed).tolist():
-        v, b, closed = pieces.piece(i)
-        if not closed:
-            # An open entity whose ends meet (e.g. an unflagged closed polyline) is a closed contour.
-            v = v[:-1].copy()
-            v[0] = 0.5 * (first[i] + last[i])
-        contours.append(Contour(v, b, True, (pieces.where[i],)))
-    opens = np.flatnonzero(~(pieces.closed | self_closed))
-    gaps: list[Gap] = []
-    P = opens.shape[0]
-    if P == 0:
-        return ChainResult(contours, gaps, np.zeros((0, 2)))
-    ends = np.empty((2 * P, 2))
-    ends[0::2] = first[opens]
-    ends[1::2] = last[opens]
-    partner = np.full(2 * P, -1, dtype=np.int64)
-    if P >= 2:
-        # Each end joins the nearest end of another entity when that one's nearest is it too (mutual nearest
-        # neighbours) and they are within the tolerance: entities shorter than the tolerance still chain.
-        k = min(4, 2 * P)
-        dist, nn = cKDTree(ends).query(ends, k=k)
-        own = np.arange(2 * P)[:, None] // 2
-        dist = np.where(nn // 2 == own, np.inf, dist)
-        order = np.argsort(dist, axis=1, kind="stable")
-        d1 = np.take_along_axis(dist, order[:, :1], axis=1)[:, 0]
-        n1 = np.take_along_axis(nn, order[:, :1], axis=1)[:, 0]
-        d2 = np.take_along_axis(dist, order[:, 1:2], axis=1)[:, 0]
-        # A branch: a third end about as close as the partner (three or more ends meeting at one place).
-        branch = (d1 <= gap_tol) & (d2 <= gap_tol) & (d2 <= np.maximum(4.0 * d1, 1e-9))
-        if branch.any():
-            b = int(np.flatnonzero(branch)[0])
-            near = np.flatnonzero(np.linalg.norm(ends - ends[b], axis=1) <= max(4.0 * d2[b], 1e-9))
-            names = sorted({pieces.where[int(opens[int(e) // 2])] for e in near})
-            raise InputError(
-                f"{near.shape[0]} entity ends meet at {_fmt_mm(ends[b])} (a branch): the bead cannot be chained "
-                f"unambiguously; entities {', '.join(names)}"
-            )
-        ok = (d1 <= gap_tol) & (n1[n1] == np.arange(2 * P))
-        partner[ok] = n1[ok]
-    free = np.flatnonzero(partner < 0)
-    if free.shape[0] >= 2:
-        dist, nn = cKDTree(ends[free]).query(ends[free], k=2)
-        seen: set[tuple[int, int]] = set()
-        for a_i, (d_ab, b_i) in enumerate(zip(dist[:, 1].tolist(), nn[:, 1].tolist(), strict=True)):
-            key = (min(a_i, b_i), max(a_i, b_i))
-            if key not in seen:
-                seen.add(key)
-                gaps.append(Gap(ends[free[a_i]].copy(), ends[free[b_i]].copy(), float(d_ab)))
-    visited = [False] * P
-    partner_l = partner.tolist()
-
-    def walk(first_piece: int, enter_end: int) -> tuple[list[int], list[bool], bool]:
-        order, flips = [], []
-        piece, end = first_piece, enter_end
-        while True:
-            visited[piece] = True
-            order.append(piece)
-            flips.append(end == 1)
-            nxt = partner_l[2 * piece + (1 - end)]
-            if nxt < 0:
-                return order, flips, False
-            piece, end = nxt // 2, nxt % 2
-            if piece == first_piece:
-                return order, flips, True
-            if visited[piece]:  # pragma: no cover - cannot happen with mutual-nearest matching
-                return order, flips, False
-
-    chains = []
-    for e in free.tolist():
-        if not visited[e // 2]:
-            chains.append(walk(e // 2, e % 2))
-    for piece in range(P):
-        if not visited[piece]:
-            chains.append(walk(piece, 0))
-    for order_l, flips_l, closed in chains:
-        ids = opens[np.asarray(order_l, dtype=np.int64)]
-        flip = np.asarray(flips_l, dtype=bool)
-        cnt = count[ids] - 1  # segments (and vertices without the last) each piece contributes
-        st = start[ids]
-        k = np.arange(int(cnt.sum())) - np.repeat(np.concatenate(([0], np.cumsum(cnt)[:-1])), cnt)
-        f = np.repeat(flip, cnt)
-        s0 = np.repeat(st, cnt)
-        c0 = np.repeat(count[ids], cnt)
-        vidx = np.where(f, s0 + c0 - 1 - k, s0 + k)
-        bidx = np.where(f, vidx - 1, vidx)
-        v = V[vidx]
-        b = np.where(f, -B[bidx], B[bidx])
-        heads = np.where(flip[:, None], last[ids], first[ids])
-        tails = np.where(flip[:, None], first[ids], last[ids])
-        if not closed:
-            v = np.vstack((v, tails[-1:]))
-        # Joints: the mean of the two ends that met (they differ by less than gap_tol).
-        at = np.concatenate(([0], np.cumsum(cnt)[:-1]))
-        if closed:
-            v[at] = 0.5 * (np.roll(tails, 1, axis=0) + heads)
-        else:
-            v[at[1:]] = 0.5 * (tails[:-1] + heads[1:])
-        contours.append(Contour(v, b, closed, tuple(pieces.where[i] for i in ids.tolist())))
-    return ChainResult(contours, gaps, ends[free])

@@ -14,7 +14,9 @@ import logging
 import math
 import os
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -202,85 +204,129 @@ def _entity_pieces(e, scale: float, tol_units: float, path: str, out: PieceSet, 
     kind = e.dxftype()
     handle = e.dxf.handle
     where = f"{kind} #{handle}" if handle else kind
-    if kind == "LINE":
-        s, t = e.dxf.start, e.dxf.end
-        if s[0] != t[0] or s[1] != t[1]:
-            out.add_segment(s[0] * scale, s[1] * scale, t[0] * scale, t[1] * scale, 0.0, where)
-    elif kind == "ARC":
-        sign = _planar(e.dxf.extrusion, where, path)
-        sweep = (e.dxf.end_angle - e.dxf.start_angle) % 360.0
-        if sweep == 0.0:
-            c = e.ocs().to_wcs(e.dxf.center)
-            v, b = _full_circle(c[0] * scale, c[1] * scale, e.dxf.radius * scale, 1.0)
-            out.add(v, b, True, where)
-            return
-        p0, p1 = e.start_point, e.end_point
-        b = sign * math.tan(math.radians(sweep) / 4.0)
-        out.add_segment(p0[0] * scale, p0[1] * scale, p1[0] * scale, p1[1] * scale, b, where)
-    elif kind == "CIRCLE":
-        _planar(e.dxf.extrusion, where, path)
-        c = e.ocs().to_wcs(e.dxf.center)
-        v, b = _full_circle(c[0] * scale, c[1] * scale, e.dxf.radius * scale, 1.0)
-        out.add(v, b, True, where)
-    elif kind == "LWPOLYLINE":
-        sign = _planar(e.dxf.extrusion, where, path)
-        pts = np.array(e.get_points("xyb"), dtype=np.float64).reshape(-1, 3)
-        if pts.shape[0] < 2:
-            return
-        xy = pts[:, :2]
-        if sign < 0 or e.dxf.elevation != 0:
-            ocs = e.ocs()
-            elev = e.dxf.elevation
-            xy = np.array([tuple(ocs.to_wcs((x, y, elev)))[:2] for x, y in xy])
-        bul = pts[:, 2] * sign
-        _poly_piece(xy * scale, bul, bool(e.closed), where, out)
-    elif kind == "POLYLINE":
-        if e.is_2d_polyline:
-            sign = _planar(e.dxf.extrusion, where, path)
-            verts = [v for v in e.vertices if not v.dxf.flags & _SPLINE_FRAME]
-            if len(verts) < 2:
-                return
-            ocs = e.ocs()
-            loc = [ocs.to_wcs(v.dxf.location) if sign < 0 else v.dxf.location for v in verts]
-            xy = np.array([(p[0], p[1]) for p in loc], dtype=np.float64)
-            bul = np.array([v.dxf.bulge for v in verts], dtype=np.float64) * sign
-            _poly_piece(xy * scale, bul, bool(e.is_closed), where, out)
-        elif e.is_3d_polyline:
-            verts = [v for v in e.vertices if not v.dxf.flags & _SPLINE_FRAME]
-            xy = np.array([(v.dxf.location[0], v.dxf.location[1]) for v in verts], dtype=np.float64)
-            if xy.shape[0] >= 2:
-                _poly_piece(xy * scale, np.zeros(xy.shape[0]), bool(e.is_closed), where, out)
-        else:
-            counts[f"{kind} (mesh)"] += 1
-    elif kind in ("SPLINE", "ELLIPSE"):
-        if kind == "SPLINE":
-            tool = e.construction_tool()
-            _check_spline(tool, scale, where, path)
-            pts = _flatten(tool.flattening(tol_units), where, path)
-            closed = bool(e.closed)
-        else:
-            ratio = float(e.dxf.ratio)
-            major = np.asarray(e.dxf.major_axis, dtype=np.float64)
-            params = (float(e.dxf.start_param), float(e.dxf.end_param))
-            if not (0 < ratio <= 1 and np.isfinite(major).all() and all(map(math.isfinite, params))):
-                raise InputError("ratio outside (0, 1] or a non-finite axis", path=path, field=where)
-            if float(np.linalg.norm(major)) * scale > MAX_COORDINATE_M:
-                raise InputError(f"larger than {MAX_COORDINATE_M:g} m", path=path, field=where)
-            pts = _flatten(e.flattening(tol_units), where, path)
-            span = (e.dxf.end_param - e.dxf.start_param) % (2 * math.pi)
-            closed = span < 1e-12 or abs(span - 2 * math.pi) < 1e-12
-        xy = np.array([(p[0], p[1]) for p in pts], dtype=np.float64) * scale
-        if xy.shape[0] < 2:
-            return
-        if np.linalg.norm(xy[-1] - xy[0]) <= 1e-9 * max(1.0, float(np.abs(xy).max())):
-            closed = True
-        if closed and np.linalg.norm(xy[-1] - xy[0]) <= 1e-12 + 1e-9 * float(np.abs(xy).max()):
-            xy = xy[:-1]
-        keep = np.concatenate(([True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 0))
-        xy = xy[keep]
-        out.add(xy, None, closed, where)
-    else:
+    read = _READERS.get(kind)
+    if read is None:
         counts[kind] += 1
+        return
+    read(_Entity(e, where, scale, tol_units, path), out, counts)
+
+
+@dataclass(frozen=True)
+class _Entity:
+    """One entity being read: the ezdxf entity, its name for messages (``LINE #1F``), metres per drawing
+    unit, the flattening tolerance in drawing units and the file."""
+
+    e: Any
+    where: str
+    scale: float
+    tol_units: float
+    path: str
+
+
+def _read_line(x: _Entity, out: PieceSet, counts: Counter) -> None:
+    s, t = x.e.dxf.start, x.e.dxf.end
+    if s[0] != t[0] or s[1] != t[1]:
+        k = x.scale
+        out.add_segment(s[0] * k, s[1] * k, t[0] * k, t[1] * k, 0.0, x.where)
+
+
+def _read_arc(x: _Entity, out: PieceSet, counts: Counter) -> None:
+    e, k = x.e, x.scale
+    sign = _planar(e.dxf.extrusion, x.where, x.path)
+    sweep = (e.dxf.end_angle - e.dxf.start_angle) % 360.0
+    if sweep == 0.0:
+        _read_circle(x, out, counts)
+        return
+    p0, p1 = e.start_point, e.end_point
+    b = sign * math.tan(math.radians(sweep) / 4.0)
+    out.add_segment(p0[0] * k, p0[1] * k, p1[0] * k, p1[1] * k, b, x.where)
+
+
+def _read_circle(x: _Entity, out: PieceSet, counts: Counter) -> None:
+    e, k = x.e, x.scale
+    _planar(e.dxf.extrusion, x.where, x.path)
+    c = e.ocs().to_wcs(e.dxf.center)
+    v, b = _full_circle(c[0] * k, c[1] * k, e.dxf.radius * k, 1.0)
+    out.add(v, b, True, x.where)
+
+
+def _read_lwpolyline(x: _Entity, out: PieceSet, counts: Counter) -> None:
+    e = x.e
+    sign = _planar(e.dxf.extrusion, x.where, x.path)
+    pts = np.array(e.get_points("xyb"), dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] < 2:
+        return
+    xy = pts[:, :2]
+    if sign < 0 or e.dxf.elevation != 0:
+        ocs = e.ocs()
+        elev = e.dxf.elevation
+        xy = np.array([tuple(ocs.to_wcs((px, py, elev)))[:2] for px, py in xy])
+    _poly_piece(xy * x.scale, pts[:, 2] * sign, bool(e.closed), x.where, out)
+
+
+def _read_polyline(x: _Entity, out: PieceSet, counts: Counter) -> None:
+    e = x.e
+    if not (e.is_2d_polyline or e.is_3d_polyline):
+        counts["POLYLINE (mesh)"] += 1
+        return
+    verts = [v for v in e.vertices if not v.dxf.flags & _SPLINE_FRAME]
+    if e.is_3d_polyline:
+        xy = np.array([(v.dxf.location[0], v.dxf.location[1]) for v in verts], dtype=np.float64)
+        if xy.shape[0] >= 2:
+            _poly_piece(xy * x.scale, np.zeros(xy.shape[0]), bool(e.is_closed), x.where, out)
+        return
+    sign = _planar(e.dxf.extrusion, x.where, x.path)
+    if len(verts) < 2:
+        return
+    ocs = e.ocs()
+    loc = [ocs.to_wcs(v.dxf.location) if sign < 0 else v.dxf.location for v in verts]
+    xy = np.array([(p[0], p[1]) for p in loc], dtype=np.float64)
+    bul = np.array([v.dxf.bulge for v in verts], dtype=np.float64) * sign
+    _poly_piece(xy * x.scale, bul, bool(e.is_closed), x.where, out)
+
+
+def _read_spline(x: _Entity, out: PieceSet, counts: Counter) -> None:
+    tool = x.e.construction_tool()
+    _check_spline(tool, x.scale, x.where, x.path)
+    _add_flattened(x, _flatten(tool.flattening(x.tol_units), x.where, x.path), bool(x.e.closed), out)
+
+
+def _read_ellipse(x: _Entity, out: PieceSet, counts: Counter) -> None:
+    e = x.e
+    ratio = float(e.dxf.ratio)
+    major = np.asarray(e.dxf.major_axis, dtype=np.float64)
+    params = (float(e.dxf.start_param), float(e.dxf.end_param))
+    if not (0 < ratio <= 1 and np.isfinite(major).all() and all(map(math.isfinite, params))):
+        raise InputError("ratio outside (0, 1] or a non-finite axis", path=x.path, field=x.where)
+    if float(np.linalg.norm(major)) * x.scale > MAX_COORDINATE_M:
+        raise InputError(f"larger than {MAX_COORDINATE_M:g} m", path=x.path, field=x.where)
+    pts = _flatten(e.flattening(x.tol_units), x.where, x.path)
+    span = (e.dxf.end_param - e.dxf.start_param) % (2 * math.pi)
+    _add_flattened(x, pts, span < 1e-12 or abs(span - 2 * math.pi) < 1e-12, out)
+
+
+def _add_flattened(x: _Entity, pts: Any, closed: bool, out: PieceSet) -> None:
+    """A flattened curve (spline, ellipse) as a polyline piece: closed when its ends meet, no repeated points."""
+    xy = np.array([(p[0], p[1]) for p in pts], dtype=np.float64) * x.scale
+    if xy.shape[0] < 2:
+        return
+    if np.linalg.norm(xy[-1] - xy[0]) <= 1e-9 * max(1.0, float(np.abs(xy).max())):
+        closed = True
+    if closed and np.linalg.norm(xy[-1] - xy[0]) <= 1e-12 + 1e-9 * float(np.abs(xy).max()):
+        xy = xy[:-1]
+    keep = np.concatenate(([True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 0))
+    out.add(xy[keep], None, closed, x.where)
+
+
+_READERS: dict[str, Callable[[_Entity, PieceSet, Counter], None]] = {
+    "LINE": _read_line,
+    "ARC": _read_arc,
+    "CIRCLE": _read_circle,
+    "LWPOLYLINE": _read_lwpolyline,
+    "POLYLINE": _read_polyline,
+    "SPLINE": _read_spline,
+    "ELLIPSE": _read_ellipse,
+}
 
 
 def _poly_piece(xy: Array, bulges: Array, closed: bool, where: str, out: PieceSet) -> None:
@@ -390,6 +436,77 @@ def _collect(
     return markers, counts, used
 
 
+def _open_dxf(path: str) -> Any:
+    """Step 1: the ezdxf document of a regular DXF file within the size limit (ezdxf's recover mode repairs
+    what slightly malformed exporters write); InputError for anything else."""
+    import ezdxf
+
+    try:
+        check_input_file(path, "dxf")  # a regular file within the size limit
+    except InputError as exc:
+        if exc.message.startswith("does not exist"):
+            raise InputError("no such file", path=path) from None
+        raise
+    try:
+        return ezdxf.readfile(path)
+    except ezdxf.DXFStructureError as exc:
+        # Some CAD exporters write slightly malformed files: let ezdxf's recover mode repair what it can.
+        return _recover(path, exc)
+    except (OSError, *_ezdxf_errors()) as exc:
+        if not isinstance(exc, OSError) and not raised_in(exc, "ezdxf"):
+            raise
+        raise InputError(f"not a DXF file ({type(exc).__name__}: {exc})", path=path) from None
+
+
+def _read_layers(
+    doc: Any,
+    wanted: set[str],
+    marker: str | None,
+    scale: float,
+    tol_units: float,
+    path: str,
+    pieces: PieceSet,
+) -> tuple[list, Counter, dict[str, int]]:
+    """Step 2: the pieces of the wanted layers into ``pieces``; returns the markers, the ignored entity
+    types and every layer's entity count (declared layers and layers used by entities). An error names the
+    entity being read."""
+    at: list[str] = ["the drawing"]  # the entity being read, for messages
+    try:
+        markers, counts, used = _collect(doc, wanted, marker, scale, tol_units, path, pieces, at)
+        declared = [lay.dxf.name for lay in doc.layers]
+    except InputError as exc:
+        if exc.path is not None:
+            raise
+        raise InputError(exc.message, path=path, field=exc.field or at[0]) from None
+    except _ezdxf_errors() as exc:
+        if not raised_in(exc, "ezdxf"):
+            raise  # a programming error of ours: surface it
+        raise InputError(f"cannot be read ({type(exc).__name__}: {exc})", path=path, field=at[0]) from None
+    existing = sorted(set(declared) | set(used), key=str.lower)
+    return markers, counts, {n: used.get(n, 0) for n in existing}
+
+
+def _check_found(
+    path: str, wanted: set[str], existing: dict[str, int], pieces: PieceSet, counts: Counter
+) -> None:
+    """Step 3: the layer exists and holds a curve (else InputError listing the drawing's layers)."""
+    names = ", ".join(f"{n} ({c} entities)" for n, c in existing.items())
+    if not any(n.lower() in wanted for n in existing):
+        raise InputError(
+            f"no layer {sorted(wanted)} in the drawing; its layers are: {names}", path=path, field="layer"
+        )
+    if not pieces:
+        found = ", ".join(f"{k} x{v}" for k, v in counts.items()) or "nothing"
+        raise InputError(
+            f"layer {sorted(wanted)} holds no curve (LINE, ARC, CIRCLE, LWPOLYLINE, POLYLINE, SPLINE, ELLIPSE, "
+            f"INSERT); found {found}. Layers: {names}",
+            path=path,
+            field="layer",
+        )
+    if counts:
+        log.warning("%s: ignored on layer %s: %s", path, sorted(wanted), dict(counts))
+
+
 def read_dxf_layer(
     path: str | os.PathLike[str],
     layer: str | list[str],
@@ -417,61 +534,18 @@ def read_dxf_layer(
     -------
     DxfLayer
     """
-    import ezdxf
-
     path = os.fspath(path)
-    try:
-        check_input_file(path, "dxf")  # a regular file within the size limit
-    except InputError as exc:
-        if exc.message.startswith("does not exist"):
-            raise InputError("no such file", path=path) from None
-        raise
-    try:
-        doc = ezdxf.readfile(path)
-    except ezdxf.DXFStructureError as exc:
-        # Some CAD exporters write slightly malformed files: let ezdxf's recover mode repair what it can.
-        doc = _recover(path, exc)
-    except (OSError, *_ezdxf_errors()) as exc:
-        if not isinstance(exc, OSError) and not raised_in(exc, "ezdxf"):
-            raise
-        raise InputError(f"not a DXF file ({type(exc).__name__}: {exc})", path=path) from None
+    doc = _open_dxf(path)
     try:
         insunits = int(doc.header.get("$INSUNITS", 0) or 0)
     except (TypeError, ValueError, OverflowError):
         raise InputError("$INSUNITS is not an integer", path=path, field="$INSUNITS") from None
     scale, how = unit_factor(units, insunits, path)
-    tol_units = chord_tol / scale
     wanted = {layer.lower()} if isinstance(layer, str) else {x.lower() for x in layer}
     marker = marker_layer.lower() if marker_layer else None
     pieces = PieceSet()
-    at: list[str] = ["the drawing"]  # the entity being read, for messages
-    try:
-        markers, counts, used = _collect(doc, wanted, marker, scale, tol_units, path, pieces, at)
-        declared = [lay.dxf.name for lay in doc.layers]
-    except InputError as exc:
-        if exc.path is not None:
-            raise
-        raise InputError(exc.message, path=path, field=exc.field or at[0]) from None
-    except _ezdxf_errors() as exc:
-        if not raised_in(exc, "ezdxf"):
-            raise  # a programming error of ours: surface it
-        raise InputError(f"cannot be read ({type(exc).__name__}: {exc})", path=path, field=at[0]) from None
-    existing = sorted(set(declared) | set(used), key=str.lower)
-    names = ", ".join(f"{n} ({used.get(n, 0)} entities)" for n in existing)
-    if not any(n.lower() in wanted for n in existing):
-        raise InputError(
-            f"no layer {sorted(wanted)} in the drawing; its layers are: {names}", path=path, field="layer"
-        )
-    if not pieces:
-        found = ", ".join(f"{k} x{v}" for k, v in counts.items()) or "nothing"
-        raise InputError(
-            f"layer {sorted(wanted)} holds no curve (LINE, ARC, CIRCLE, LWPOLYLINE, POLYLINE, SPLINE, ELLIPSE, "
-            f"INSERT); found {found}. Layers: {names}",
-            path=path,
-            field="layer",
-        )
-    if counts:
-        log.warning("%s: ignored on layer %s: %s", path, sorted(wanted), dict(counts))
+    markers, counts, existing = _read_layers(doc, wanted, marker, scale, chord_tol / scale, path, pieces)
+    _check_found(path, wanted, existing, pieces, counts)
     return DxfLayer(
         path=path,
         layer="/".join(sorted(wanted)),
@@ -479,6 +553,6 @@ def read_dxf_layer(
         unit_source=how,
         pieces=pieces,
         markers=np.array(markers, dtype=np.float64).reshape(-1, 2),
-        layers=existing,
+        layers=list(existing),
         ignored=dict(counts),
     )

@@ -110,16 +110,41 @@ def bead_from_mesh(
         raise InputError(f"edge_offset must be > 0, got {edge_offset}", field="edge_offset")
     faces = top_surface_faces(glass, up)
     loop = outer_boundary(glass, faces, up)
+    p = glass.mesh.vertices[loop]
+    q, turn = _mitre_offset(glass, p, _rim_normals(glass, faces, loop, up), d)
+    _refuse_self_intersection(glass, p, q, up, d)
+    q, nq, _ = glass.closest(q, up)
+    dense = _densify(q, nq, turn, chord_tol)
+    # Back onto the surface (the chords cut under a curved glass).
+    q, nq, _ = glass.closest(dense, up)
+    if direction == "cw":
+        q, nq = q[::-1], nq[::-1]
+    elif direction not in ("ccw", "file"):
+        raise InputError(f"direction must be 'ccw', 'cw' or 'file', got {direction!r}", field="direction")
+    k = _start_index(q, start)
+    q, nq = np.roll(q, -k, axis=0), np.roll(nq, -k, axis=0)
+    return [
+        BeadPath.from_points(
+            q, nq, closed=True, bead_index=0, meta={"mesh": glass.name, "edge_offset_m": d, "source": "mesh"}
+        )
+    ]
+
+
+def _rim_normals(glass: GlassMesh, faces: NDArray[np.int64], loop: NDArray[np.int64], up: Array) -> Array:
+    """Surface normals (N, 3) at the rim vertices ``loop`` from the patch's faces only (angle-weighted), not
+    the rim's side faces; on the side of ``up``."""
     m = glass.mesh
-    p = m.vertices[loop]
-    # Surface normals at the rim from the patch's faces only (angle-weighted), not the rim's side faces.
     tri = m.faces[faces]
     fn = m.face_normals[faces] * np.where(m.face_normals[faces] @ up < 0, -1.0, 1.0)[:, None]
     acc = np.zeros((len(m.vertices), 3))
     np.add.at(acc, tri.ravel(), (m.face_angles[faces][..., None] * fn[:, None, :]).reshape(-1, 3))
-    n = _unit(acc[loop])
-    # Mitre offset: along the bisector of the rim's chords, by d / cos(half the turn), so each offset vertex is d
-    # from both chords (exact at sharp corners; on a finely sampled curve the same as the normal offset).
+    return _unit(acc[loop])
+
+
+def _mitre_offset(glass: GlassMesh, p: Array, n: Array, d: float) -> tuple[Array, Array]:
+    """The rim ``p`` (N, 3) moved ``d`` inward in the surface (normals ``n``): along the bisector of the rim's
+    chords by d / cos(half the turn), so each offset vertex is d from both chords (exact at sharp corners; on
+    a finely sampled curve the same as the normal offset). Returns the points and the turn (rad) at each."""
     u_in = _unit(p - np.roll(p, 1, axis=0))
     u_out = _unit(np.roll(p, -1, axis=0) - p)
     u_in = _unit(u_in - np.sum(u_in * n, axis=1, keepdims=True) * n)
@@ -135,9 +160,12 @@ def bead_from_mesh(
             path=glass.name,
             field="edge_offset",
         )
-    q = p + (d / cos_half)[:, None] * np.cross(n, bis)
-    # A fillet smaller than the offset turns the offset chords backwards; a neck narrower than twice the
-    # offset makes the offset cross itself.
+    return p + (d / cos_half)[:, None] * np.cross(n, bis), turn
+
+
+def _refuse_self_intersection(glass: GlassMesh, p: Array, q: Array, up: Array, d: float) -> None:
+    """A fillet smaller than the offset turns the offset chords backwards; a neck narrower than twice the
+    offset makes the offset cross itself: either is an InputError naming the place."""
     back = (
         np.sum(np.diff(np.vstack((q, q[:1])), axis=0) * np.diff(np.vstack((p, p[:1])), axis=0), axis=1) <= 0
     )
@@ -152,33 +180,21 @@ def bead_from_mesh(
             path=glass.name,
             field="edge_offset",
         )
-    q, nq, _ = glass.closest(q, up)
+
+
+def _densify(q: Array, nq: Array, turn: Array, chord_tol: float) -> Array:
+    """Points between the offset vertices ``q``: a smooth edge is interpolated (Hermite, exact for circles to
+    O(h^4)) within the chord tolerance; an edge with sharp corners gets straight chords split to 5 mm."""
     if np.degrees(turn.max()) < SMOOTH_TURN_DEG:
-        # A smooth edge: Hermite between the samples (exact for circles to O(h^4)) within the chord tolerance.
         bead = BeadPath.from_points(q, nq, closed=True)
-        dense = bead.resample(chord_tol=chord_tol, max_step=0.01).points
-    else:
-        # Sharp corners: straight chords between the offset vertices, split to at most 5 mm.
-        nxt = np.roll(q, -1, axis=0)
-        count = np.maximum(np.ceil(np.linalg.norm(nxt - q, axis=1) / 0.005).astype(np.int64), 1)
-        frac = np.arange(int(count.sum())) - np.repeat(np.concatenate(([0], np.cumsum(count)[:-1])), count)
-        frac = frac / np.repeat(count, count)
-        dense = np.repeat(q, count, axis=0) + frac[:, None] * (
-            np.repeat(nxt, count, axis=0) - np.repeat(q, count, axis=0)
-        )
-    # Back onto the surface (the chords cut under a curved glass).
-    q, nq, _ = glass.closest(dense, up)
-    if direction == "cw":
-        q, nq = q[::-1], nq[::-1]
-    elif direction not in ("ccw", "file"):
-        raise InputError(f"direction must be 'ccw', 'cw' or 'file', got {direction!r}", field="direction")
-    k = _start_index(q, start)
-    q, nq = np.roll(q, -k, axis=0), np.roll(nq, -k, axis=0)
-    return [
-        BeadPath.from_points(
-            q, nq, closed=True, bead_index=0, meta={"mesh": glass.name, "edge_offset_m": d, "source": "mesh"}
-        )
-    ]
+        return bead.resample(chord_tol=chord_tol, max_step=0.01).points
+    nxt = np.roll(q, -1, axis=0)
+    count = np.maximum(np.ceil(np.linalg.norm(nxt - q, axis=1) / 0.005).astype(np.int64), 1)
+    frac = np.arange(int(count.sum())) - np.repeat(np.concatenate(([0], np.cumsum(count)[:-1])), count)
+    frac = frac / np.repeat(count, count)
+    return np.repeat(q, count, axis=0) + frac[:, None] * (
+        np.repeat(nxt, count, axis=0) - np.repeat(q, count, axis=0)
+    )
 
 
 def _start_index(points: Array, start: str | Sequence[float]) -> int:

@@ -18,8 +18,9 @@ from numpy.typing import ArrayLike
 from .._arrays import Array
 from ..errors import InputError
 from .beadpath import BeadPath
-from .contour import Contour, chain_pieces, polyline_self_intersections
-from .dxf import read_dxf_layer
+from .chain import ChainResult, chain_pieces
+from .contour import Contour, polyline_self_intersections
+from .dxf import DxfLayer, read_dxf_layer
 from .project import GlassMesh, ProjectionMiss
 
 __all__ = ["START_RULES", "contours_from_dxf", "project_contour", "read_bead_path"]
@@ -91,6 +92,51 @@ def _choose_start(
     return p[:2]
 
 
+def _chained(
+    src: DxfLayer, gap_tol: float, need_closed: bool, edge_offset: float | None, where: str
+) -> ChainResult:
+    """The layer's pieces chained into contours; every gap is logged, and refused (with every gap and its
+    place) when closed contours are needed."""
+    chain = chain_pieces(src.pieces, gap_tol)
+    open_count = sum(not c.closed for c in chain.contours)
+    for g in chain.gaps:
+        log.warning("%s: %s%s", src.path, g, where)
+    if open_count and need_closed:
+        listed = "; ".join(str(g) for g in chain.gaps) or "; ".join(
+            f"free end at {_fmt_mm(p)}" for p in chain.open_ends
+        )
+        why = "an edge offset" if edge_offset is not None else "require_closed=True"
+        raise InputError(
+            f"{open_count} contour(s) are open but {why} needs closed ones (gap tolerance "
+            f"{gap_tol * 1e3:.3f} mm): {listed}",
+            path=src.path,
+            field="layer",
+        )
+    return chain
+
+
+def _refuse_crossing(c: Contour, chord_tol: float, path: str) -> None:
+    """A contour that crosses itself has no inside and no direction: InputError naming the place."""
+    crossings = polyline_self_intersections(c.flatten(chord_tol), closed=c.closed)
+    if crossings.shape[0]:
+        raise InputError(
+            f"a contour crosses itself at {_fmt_mm(crossings[0])}"
+            f"{f' (and {crossings.shape[0] - 1} more places)' if crossings.shape[0] > 1 else ''}: its inside "
+            f"and direction are undefined",
+            path=path,
+            field="layer",
+        )
+
+
+def _started_at(c: Contour, p: Array) -> Contour:
+    """A closed contour restarted at its point nearest ``p``; an open one reversed when its far end is nearer."""
+    if c.closed:
+        g, _ = c.nearest(p)
+        return c.start_at(g)
+    ends = c.vertices[[0, -1]]
+    return c.reversed() if np.linalg.norm(ends[1] - p) < np.linalg.norm(ends[0] - p) else c
+
+
 def contours_from_dxf(
     dxf: str | os.PathLike[str],
     layer: str | list[str] = "BEAD",
@@ -112,54 +158,23 @@ def contours_from_dxf(
     """
     src = read_dxf_layer(dxf, layer, units=units, chord_tol=chord_tol, marker_layer=start_layer)
     where = f" (layer {src.layer} of {src.path})"
-    chain = chain_pieces(src.pieces, gap_tol)
-    open_count = sum(not c.closed for c in chain.contours)
-    for g in chain.gaps:
-        log.warning("%s: %s%s", src.path, g, where)
-    if open_count and (require_closed or edge_offset is not None):
-        listed = "; ".join(str(g) for g in chain.gaps) or "; ".join(
-            f"free end at {_fmt_mm(p)}" for p in chain.open_ends
-        )
-        why = "an edge offset" if edge_offset is not None else "require_closed=True"
-        raise InputError(
-            f"{open_count} contour(s) are open but {why} needs closed ones (gap tolerance "
-            f"{gap_tol * 1e3:.3f} mm): {listed}",
-            path=src.path,
-            field="layer",
-        )
+    chain = _chained(src, gap_tol, require_closed or edge_offset is not None, edge_offset, where)
     if direction not in ("ccw", "cw", "file"):
         raise InputError(f"direction must be 'ccw', 'cw' or 'file', got {direction!r}", field="direction")
-    view = np.asarray(view_direction, dtype=np.float64)
     # CCW as seen from the bead side, looking along the projection direction.
-    seen_sign = 1.0 if view[2] <= 0 else -1.0
+    seen_sign = 1.0 if np.asarray(view_direction, dtype=np.float64)[2] <= 0 else -1.0
     out: list[Contour] = []
     for c in chain.contours:
-        crossings = polyline_self_intersections(c.flatten(chord_tol), closed=c.closed)
-        if crossings.shape[0]:
-            raise InputError(
-                f"a contour crosses itself at {_fmt_mm(crossings[0])}"
-                f"{f' (and {crossings.shape[0] - 1} more places)' if crossings.shape[0] > 1 else ''}: its inside "
-                f"and direction are undefined",
-                path=src.path,
-                field="layer",
-            )
+        _refuse_crossing(c, chord_tol, src.path)
         if edge_offset is not None:
             c = c.offset_inward(edge_offset, chord_tol=chord_tol, where=where)
-        if c.closed:
-            if direction != "file":
-                want = 1.0 if direction == "ccw" else -1.0
-                if np.sign(c.signed_area()) * seen_sign != want:
-                    c = c.reversed()
-            p = _choose_start(c, start, src.markers, marker_max_distance, chord_tol, where)
-            if p is not None:
-                g, _ = c.nearest(p)
-                c = c.start_at(g)
-        else:
-            p = _choose_start(c, start, src.markers, marker_max_distance, chord_tol, where)
-            if p is not None:
-                ends = c.vertices[[0, -1]]
-                if np.linalg.norm(ends[1] - p) < np.linalg.norm(ends[0] - p):
-                    c = c.reversed()
+        if c.closed and direction != "file":
+            want = 1.0 if direction == "ccw" else -1.0
+            if np.sign(c.signed_area()) * seen_sign != want:
+                c = c.reversed()
+        p = _choose_start(c, start, src.markers, marker_max_distance, chord_tol, where)
+        if p is not None:
+            c = _started_at(c, p)
         out.append(c)
     # Bead order: by start point, x then y (rounded to 1 um so round-off does not reorder).
     out.sort(key=lambda c: (round(float(c.vertices[0, 0]), 6), round(float(c.vertices[0, 1]), 6)))
@@ -200,12 +215,29 @@ def project_contour(
     leave ``source`` (the plane offset) by up to ``offset * (1 - cos(slope))``.
     """
     d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d)
+    put = _Projection(contour, glass, d / np.linalg.norm(d), bead_index, surface_offset)
+    g = _initial_parameters(contour, chord_tol, max_step)
+    pts, nrm = put(g)
+    if glass is not None:
+        g, pts, nrm = _refine_chords(put, g, pts, nrm, chord_tol, max_rounds)
+    seg_index = np.floor(g).astype(np.int64).clip(0, contour.n_segments - 1)
+    return BeadPath.from_points(
+        pts,
+        nrm,
+        closed=contour.closed,
+        bead_index=bead_index,
+        segment_index=seg_index,
+        source=contour,
+        meta=dict(meta or {}),
+    )
+
+
+def _initial_parameters(contour: Contour, chord_tol: float, max_step: float) -> Array:
+    """Contour parameters of the first samples: the flattening (arcs within ``chord_tol``), long spans split
+    to ``max_step`` (m) so the first projection already follows the surface."""
     g = contour.flatten_parameters(chord_tol)
     lengths = contour.segment_lengths()
-    # Split long segments so the first projection already follows the surface.
-    total = float(contour.n_segments)
-    nxt = np.append(g[1:], total) if contour.closed else g[1:]
+    nxt = np.append(g[1:], float(contour.n_segments)) if contour.closed else g[1:]
     seg = np.floor(g[: nxt.shape[0]]).astype(np.int64).clip(0, contour.n_segments - 1)
     span_len = (nxt - g[: nxt.shape[0]]) * lengths[seg]
     extra = np.maximum(np.ceil(span_len / max_step).astype(np.int64) - 1, 0)
@@ -214,31 +246,33 @@ def project_contour(
         k = np.arange(rep.shape[0]) - np.repeat(np.concatenate(([0], np.cumsum(extra)[:-1])), extra) + 1
         add = g[rep] + (nxt[rep] - g[rep]) * k / (extra[rep] + 1)
         g = np.sort(np.concatenate((g, add)))
+    return g
 
-    inward_sign = 1.0 if contour.signed_area() > 0 else -1.0
 
-    def along_surface(params: Array, xy: Array) -> Array:
-        """Plan points moved outward so that the strip to the edge is ``surface_offset`` wide on the glass."""
-        t2 = contour.tangent(params)
-        m = inward_sign * np.stack((-t2[:, 1], t2[:, 0]), axis=1)
-        m3 = np.column_stack((m, np.zeros(m.shape[0])))
-        plan = np.full(xy.shape[0], surface_offset)
-        for _ in range(3):
-            _, n_mid, faces = glass.project(xy - (surface_offset - 0.5 * plan)[:, None] * m, d)
-            if (faces < 0).any():
-                break  # the strip leaves the mesh: keep the plane offset there; the projection reports it
-            alpha = -np.sum(n_mid * m3, axis=1) / np.sum(n_mid * d, axis=1)
-            stretch = np.linalg.norm(m3 + alpha[:, None] * d, axis=1)
-            plan = surface_offset / stretch
-        return xy - (surface_offset - plan)[:, None] * m
+class _Projection:
+    """Contour parameters -> points (N, 3) and normals on the glass (projected along ``d``), or on z = 0
+    without a mesh; a miss of the mesh is a :class:`ProjectionMiss` naming the stretches."""
 
-    def put(params: Array) -> tuple[Array, Array]:
-        xy = contour.evaluate(params)
-        if surface_offset is not None and glass is not None and contour.closed:
-            xy = along_surface(params, xy)
-        if glass is None:
+    def __init__(
+        self,
+        contour: Contour,
+        glass: GlassMesh | None,
+        d: Array,
+        bead_index: int,
+        surface_offset: float | None,
+    ) -> None:
+        self.contour, self.glass, self.d, self.bead_index = contour, glass, d, bead_index
+        self.surface_offset = surface_offset if glass is not None and contour.closed else None
+        self.inward_sign = 1.0 if contour.signed_area() > 0 else -1.0
+
+    def __call__(self, params: Array) -> tuple[Array, Array]:
+        xy = self.contour.evaluate(params)
+        if self.surface_offset is not None:
+            xy = self.along_surface(params, xy, self.surface_offset)
+        d = self.d
+        if self.glass is None:
             return np.column_stack((xy, np.zeros(xy.shape[0]))), np.broadcast_to(-d, (xy.shape[0], 3)).copy()
-        pts, nrm, faces = glass.project(xy, d)
+        pts, nrm, faces = self.glass.project(xy, d)
         miss = faces < 0
         if miss.any():
             idx = np.flatnonzero(miss)
@@ -246,19 +280,41 @@ def project_contour(
             spans = [f"{_fmt_mm(xy[r[0]])} .. {_fmt_mm(xy[r[-1]])}" for r in runs[:5]]
             more = f" and {len(runs) - 5} more stretches" if len(runs) > 5 else ""
             raise ProjectionMiss(
-                f"the bead path misses the glass mesh {glass.name} when projected along ({', '.join(f'{v:.4f}' for v in d)}): "
+                f"the bead path misses the glass mesh {self.glass.name} when projected along ({', '.join(f'{v:.4f}' for v in d)}): "
                 f"{idx.shape[0]} of {xy.shape[0]} points, at {'; '.join(spans)}{more}"
-                f" (bead {bead_index}). Check the DXF and mesh units and that both are in the work frame",
+                f" (bead {self.bead_index}). Check the DXF and mesh units and that both are in the work frame",
                 xy[miss],
             )
         return pts, nrm
 
-    pts, nrm = put(g)
+    def along_surface(self, params: Array, xy: Array, offset: float) -> Array:
+        """Plan points moved outward so that the strip to the edge is ``offset`` wide on the glass."""
+        assert self.glass is not None
+        t2 = self.contour.tangent(params)
+        m = self.inward_sign * np.stack((-t2[:, 1], t2[:, 0]), axis=1)
+        m3 = np.column_stack((m, np.zeros(m.shape[0])))
+        plan = np.full(xy.shape[0], offset)
+        for _ in range(3):
+            _, n_mid, faces = self.glass.project(xy - (offset - 0.5 * plan)[:, None] * m, self.d)
+            if (faces < 0).any():
+                break  # the strip leaves the mesh: keep the plane offset there; the projection reports it
+            alpha = -np.sum(n_mid * m3, axis=1) / np.sum(n_mid * self.d, axis=1)
+            stretch = np.linalg.norm(m3 + alpha[:, None] * self.d, axis=1)
+            plan = offset / stretch
+        return xy - (offset - plan)[:, None] * m
+
+
+def _refine_chords(
+    put: _Projection, g: Array, pts: Array, nrm: Array, chord_tol: float, max_rounds: int
+) -> tuple[Array, Array, Array]:
+    """Split every chord whose midpoint on the surface is farther than ``chord_tol`` from the chord's
+    midpoint, until none is (at most ``max_rounds`` rounds): parameters, points and normals."""
+    total = float(put.contour.n_segments)
     # unchecked[i]: the chord from sample i to the next has not been verified yet; only those are re-projected.
     unchecked = np.ones(g.shape[0], dtype=bool)
-    if not contour.closed:
+    if not put.contour.closed:
         unchecked[-1] = False
-    for _ in range(max_rounds if glass is not None else 0):
+    for _ in range(max_rounds):
         idx = np.flatnonzero(unchecked)
         if idx.shape[0] == 0:
             break
@@ -277,16 +333,7 @@ def project_contour(
         pts = np.vstack((pts, mp[bad]))[order]
         nrm = np.vstack((nrm, mn[bad]))[order]
         unchecked = np.concatenate((unchecked, np.ones(int(bad.sum()), dtype=bool)))[order]
-    seg_index = np.floor(g).astype(np.int64).clip(0, contour.n_segments - 1)
-    return BeadPath.from_points(
-        pts,
-        nrm,
-        closed=contour.closed,
-        bead_index=bead_index,
-        segment_index=seg_index,
-        source=contour,
-        meta=dict(meta or {}),
-    )
+    return g, pts, nrm
 
 
 def read_bead_path(
@@ -341,76 +388,13 @@ def read_bead_path(
         are required (with every gap and its place), an offset that self-intersects, a projection that misses
         the mesh (with the places).
     """
-    known = {
-        "units", "mesh_units", "T_work_mesh", "gap_tol", "require_closed", "edge_offset", "direction", "start",
-        "start_layer", "marker_max_distance", "chord_tol", "max_step", "project_direction", "crease_angle_deg",
-        "offset_along",
-    }  # fmt: skip
-    unknown = sorted(set(options) - known)
-    if unknown:
-        raise InputError(f"unknown option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-    chord_tol = float(options.get("chord_tol", 5e-5))
-    if not chord_tol > 0:
-        raise InputError(f"chord_tol must be > 0, got {chord_tol}", field="chord_tol")
-    direction = np.asarray(options.get("project_direction", (0.0, 0.0, -1.0)), dtype=np.float64)
-    if direction.shape != (3,) or not np.linalg.norm(direction) > 0:
-        raise InputError(
-            f"project_direction must be a non-zero 3-vector, got {direction}", field="project_direction"
-        )
-    direction = direction / np.linalg.norm(direction)
-    glass: GlassMesh | None
-    if mesh is None or isinstance(mesh, GlassMesh):
-        glass = mesh
-    elif isinstance(mesh, trimesh.Trimesh):
-        glass = GlassMesh(mesh, crease_angle_deg=float(options.get("crease_angle_deg", 30.0)))
-    else:
-        glass = GlassMesh.load(
-            mesh,
-            units=options.get("mesh_units", "m"),
-            T_work_mesh=options.get("T_work_mesh"),
-            crease_angle_deg=float(options.get("crease_angle_deg", 30.0)),
-        )
+    chord_tol, direction = _check_options(options)
+    glass = _glass(mesh, options)
     if dxf is None:
-        if glass is None:
-            raise InputError("read_bead_path needs a DXF, a mesh, or both")
-        from .mesh_path import bead_from_mesh
-
-        if options.get("edge_offset") is None:
-            raise InputError(
-                "without a DXF the bead follows the mesh edge: give edge_offset (m)", field="edge_offset"
-            )
-        return bead_from_mesh(
-            glass,
-            float(options["edge_offset"]),
-            view_direction=direction,
-            direction=options.get("direction", "ccw"),
-            start=options.get("start", "min_y"),
-            chord_tol=chord_tol,
-        )
-    contours, meta = contours_from_dxf(
-        dxf,
-        layer,
-        units=options.get("units"),
-        gap_tol=float(options.get("gap_tol", 1e-4)),
-        require_closed=bool(options.get("require_closed", True)),
-        edge_offset=options.get("edge_offset"),
-        direction=options.get("direction", "ccw"),
-        start=options.get("start", "min_y"),
-        start_layer=options.get("start_layer", "BEAD_START"),
-        marker_max_distance=float(options.get("marker_max_distance", 0.02)),
-        chord_tol=chord_tol,
-        view_direction=direction,
-    )
+        return _bead_from_mesh_only(glass, direction, chord_tol, options)
+    contours, meta = _dxf_contours(dxf, layer, chord_tol, direction, options)
     meta["mesh"] = None if glass is None else glass.name
-    along = options.get("offset_along", "surface")
-    if along not in ("surface", "plane"):
-        raise InputError(f"offset_along must be 'surface' or 'plane', got {along!r}", field="offset_along")
-    edge_offset = options.get("edge_offset")
-    surface_offset = None
-    if edge_offset is not None:
-        meta["offset_along"] = along if glass is not None else "plane"
-        if along == "surface" and glass is not None:
-            surface_offset = float(edge_offset)
+    surface_offset = _surface_offset(options, glass, meta)
     return [
         project_contour(
             c,
@@ -424,3 +408,94 @@ def read_bead_path(
         )
         for i, c in enumerate(contours)
     ]
+
+
+_OPTIONS = {
+    "units", "mesh_units", "T_work_mesh", "gap_tol", "require_closed", "edge_offset", "direction", "start",
+    "start_layer", "marker_max_distance", "chord_tol", "max_step", "project_direction", "crease_angle_deg",
+    "offset_along",
+}  # fmt: skip
+
+
+def _check_options(options: dict) -> tuple[float, Array]:
+    """Refuse an unknown option; the chord tolerance (m) and the unit projection direction."""
+    unknown = sorted(set(options) - _OPTIONS)
+    if unknown:
+        raise InputError(f"unknown option(s) {', '.join(unknown)}; known: {', '.join(sorted(_OPTIONS))}")
+    chord_tol = float(options.get("chord_tol", 5e-5))
+    if not chord_tol > 0:
+        raise InputError(f"chord_tol must be > 0, got {chord_tol}", field="chord_tol")
+    direction = np.asarray(options.get("project_direction", (0.0, 0.0, -1.0)), dtype=np.float64)
+    if direction.shape != (3,) or not np.linalg.norm(direction) > 0:
+        raise InputError(
+            f"project_direction must be a non-zero 3-vector, got {direction}", field="project_direction"
+        )
+    return chord_tol, direction / np.linalg.norm(direction)
+
+
+def _dxf_contours(
+    dxf: str | os.PathLike[str], layer: str | list[str], chord_tol: float, direction: Array, options: dict
+) -> tuple[list[Contour], dict]:
+    """:func:`contours_from_dxf` with read_bead_path's options (and their defaults)."""
+    return contours_from_dxf(
+        dxf,
+        layer,
+        units=options.get("units"),
+        gap_tol=float(options.get("gap_tol", 1e-4)),
+        require_closed=bool(options.get("require_closed", True)),
+        edge_offset=options.get("edge_offset"),
+        direction=options.get("direction", "ccw"),
+        start=options.get("start", "min_y"),
+        start_layer=options.get("start_layer", "BEAD_START"),
+        marker_max_distance=float(options.get("marker_max_distance", 0.02)),
+        chord_tol=chord_tol,
+        view_direction=direction,
+    )
+
+
+def _glass(
+    mesh: str | os.PathLike[str] | GlassMesh | trimesh.Trimesh | None, options: dict
+) -> GlassMesh | None:
+    """The glass as a GlassMesh (read from a file in ``mesh_units``, placed by ``T_work_mesh``), or None."""
+    if mesh is None or isinstance(mesh, GlassMesh):
+        return mesh
+    crease = float(options.get("crease_angle_deg", 30.0))
+    if isinstance(mesh, trimesh.Trimesh):
+        return GlassMesh(mesh, crease_angle_deg=crease)
+    units = options.get("mesh_units", "m")
+    return GlassMesh.load(mesh, units=units, T_work_mesh=options.get("T_work_mesh"), crease_angle_deg=crease)
+
+
+def _bead_from_mesh_only(
+    glass: GlassMesh | None, direction: Array, chord_tol: float, options: dict
+) -> list[BeadPath]:
+    """Without a DXF: the bead ``edge_offset`` inside the mesh's outer top edge."""
+    if glass is None:
+        raise InputError("read_bead_path needs a DXF, a mesh, or both")
+    from .mesh_path import bead_from_mesh
+
+    if options.get("edge_offset") is None:
+        raise InputError(
+            "without a DXF the bead follows the mesh edge: give edge_offset (m)", field="edge_offset"
+        )
+    return bead_from_mesh(
+        glass,
+        float(options["edge_offset"]),
+        view_direction=direction,
+        direction=options.get("direction", "ccw"),
+        start=options.get("start", "min_y"),
+        chord_tol=chord_tol,
+    )
+
+
+def _surface_offset(options: dict, glass: GlassMesh | None, meta: dict) -> float | None:
+    """The edge offset to measure along the glass surface (``offset_along="surface"`` with a mesh), else
+    None; records in ``meta`` how the offset was measured."""
+    along = options.get("offset_along", "surface")
+    if along not in ("surface", "plane"):
+        raise InputError(f"offset_along must be 'surface' or 'plane', got {along!r}", field="offset_along")
+    edge_offset = options.get("edge_offset")
+    if edge_offset is None:
+        return None
+    meta["offset_along"] = along if glass is not None else "plane"
+    return float(edge_offset) if along == "surface" and glass is not None else None
