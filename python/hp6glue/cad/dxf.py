@@ -394,18 +394,23 @@ def _recover(path: str, first_error: Exception):
     return doc
 
 
+@dataclass(frozen=True)
+class _Wanted:
+    """What is read from the drawing: the bead layers and the marker layer (lower case), metres per drawing
+    unit and the flattening tolerance in drawing units."""
+
+    layers: set[str]
+    marker: str | None
+    scale: float
+    tol_units: float
+
+
 def _collect(
-    doc,
-    wanted: set[str],
-    marker: str | None,
-    scale: float,
-    tol_units: float,
-    path: str,
-    pieces: PieceSet,
-    at: list,
+    doc: Any, want: _Wanted, path: str, pieces: PieceSet, at: list
 ) -> tuple[list[tuple[float, float]], Counter, Counter]:
     """Pieces of the wanted layers (into ``pieces``), markers, ignored and used counts; ``at[0]`` names the
     entity being read."""
+    marker, scale = want.marker, want.scale
     checked = _CheckedPieces(pieces, path)
     markers: list[tuple[float, float]] = []
     counts: Counter = Counter()
@@ -429,9 +434,9 @@ def _collect(
             checked._check(at[0], [p[0] * scale, p[1] * scale])
             markers.append((p[0] * scale, p[1] * scale))
             continue
-        if key not in wanted or kind == "INSERT":
+        if key not in want.layers or kind == "INSERT":
             continue
-        _entity_pieces(e, scale, tol_units, path, checked, counts)  # type: ignore[arg-type]
+        _entity_pieces(e, scale, want.tol_units, path, checked, counts)  # type: ignore[arg-type]
     at[0] = "the drawing"
     return markers, counts, used
 
@@ -459,20 +464,14 @@ def _open_dxf(path: str) -> Any:
 
 
 def _read_layers(
-    doc: Any,
-    wanted: set[str],
-    marker: str | None,
-    scale: float,
-    tol_units: float,
-    path: str,
-    pieces: PieceSet,
+    doc: Any, want: _Wanted, path: str, pieces: PieceSet
 ) -> tuple[list, Counter, dict[str, int]]:
     """Step 2: the pieces of the wanted layers into ``pieces``; returns the markers, the ignored entity
     types and every layer's entity count (declared layers and layers used by entities). An error names the
     entity being read."""
     at: list[str] = ["the drawing"]  # the entity being read, for messages
     try:
-        markers, counts, used = _collect(doc, wanted, marker, scale, tol_units, path, pieces, at)
+        markers, counts, used = _collect(doc, want, path, pieces, at)
         declared = [lay.dxf.name for lay in doc.layers]
     except InputError as exc:
         if exc.path is not None:
@@ -544,7 +543,9 @@ def read_dxf_layer(
     wanted = {layer.lower()} if isinstance(layer, str) else {x.lower() for x in layer}
     marker = marker_layer.lower() if marker_layer else None
     pieces = PieceSet()
-    markers, counts, existing = _read_layers(doc, wanted, marker, scale, chord_tol / scale, path, pieces)
+    markers, counts, existing = _read_layers(
+        doc, _Wanted(wanted, marker, scale, chord_tol / scale), path, pieces
+    )
     _check_found(path, wanted, existing, pieces, counts)
     return DxfLayer(
         path=path,
