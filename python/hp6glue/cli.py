@@ -4,8 +4,8 @@ Each subcommand lives in ``hp6glue.commands.<name>`` and provides ``register(sub
 its parser and sets ``func`` (called with the parsed namespace, returning an exit code). Subcommand
 modules are imported only when the parser is built, and heavy stages only inside ``func``.
 
-Exit codes (README, "Exit codes"): 0 ok; 1 checks failed or not validated; 2 bad input (files, options,
-a recording that cannot be registered to the CAD); 3 transfer failed; 130 interrupted (Ctrl-C); 141 output
+Exit codes (README, "Exit codes"): 0 ok; 1 checks failed or not validated; 2 bad input (files, options, a cell the
+INFORM writer cannot produce, a recording that cannot be registered to the CAD); 3 transfer failed; 130 interrupted (Ctrl-C); 141 output
 closed early (``| head``), quietly. User errors are one line on stderr, never a traceback (``-vv`` adds the
 traceback for debugging). ``-q``/``-v`` are accepted before or after the subcommand.
 """
