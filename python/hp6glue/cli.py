@@ -5,8 +5,8 @@ its parser and sets ``func`` (called with the parsed namespace, returning an exi
 modules are imported only when the parser is built, and heavy stages only inside ``func``.
 
 Exit codes (README, "Exit codes"): 0 ok; 1 checks failed or not validated; 2 bad input (files, options, a cell the
-INFORM writer cannot produce, a recording that cannot be registered to the CAD); 3 transfer failed; 130 interrupted (Ctrl-C); 141 output
-closed early (``| head``), quietly. User errors are one line on stderr, never a traceback (``-vv`` adds the
+INFORM writer cannot produce, a recording that cannot be registered to the CAD); 3 transfer failed; 130
+interrupted (Ctrl-C); 141 output closed early (``| head``), quietly. User errors are one line on stderr, never a traceback (``-vv`` adds the
 traceback for debugging). ``-q``/``-v`` are accepted before or after the subcommand.
 """
 
