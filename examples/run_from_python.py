@@ -8,7 +8,7 @@ stage's plain data object:
     read_recording     a LIBERTY recording -> [Demonstration] (orientations and speed from the worker)
     transfer_skill     Demonstration + BeadPath + Cell -> ToolPath (registration, association, profiles)
     plan_program       ToolPath + Cell -> RobotProgram (IK and every check: reach, limits, speeds, collisions)
-    write_program      RobotProgram -> INFORM job (.JBI), only when every check passed
+    save_program       RobotProgram -> INFORM job (.JBI), only when every check passed
 
 The example ships no recording, so a worker's demonstration on the example window is simulated first
 (``hp6glue.sim``) and written as a LIBERTY binary recording, as the tracker would have written it; with a real
@@ -29,6 +29,7 @@ import numpy as np
 from hp6glue import InputError, ValidationError, plan, skill
 from hp6glue.cad import read_bead_path
 from hp6glue.capture import read_recording
+from hp6glue.inform import save_program
 from hp6glue.cell import load_cell
 from hp6glue.sim import default_T_source_work, simulate_demonstration
 
@@ -57,11 +58,11 @@ def main(out_dir: Path) -> int:
         verdict = f"{len(failed)} failed, first: {failed[0]}" if failed else "ok"
         print(f"  {name}: {len(same)} checked, {verdict}")
     try:
-        plan.write_program(program, out_dir / f"{cell.controller.job_name}.JBI")
+        files = save_program(program, out_dir / f"{cell.controller.job_name}.JBI")  # the parts, then the main job
     except ValidationError as exc:
         print(f"not written: {exc}")
         return 1
-    jobs = sorted(p.name for p in out_dir.glob("*.JBI"))
+    jobs = [p.name for p in files]
     speed = program.speed[np.isfinite(program.speed)]
     print(
         f"wrote {', '.join(jobs)} in {out_dir}: {len(program)} points, TCP speed up to {speed.max() * 1e3:.0f} mm/s"
