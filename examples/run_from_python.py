@@ -29,8 +29,8 @@ import numpy as np
 from hp6glue import InputError, ValidationError, plan, skill
 from hp6glue.cad import read_bead_path
 from hp6glue.capture import read_recording
-from hp6glue.inform import save_program
 from hp6glue.cell import load_cell
+from hp6glue.inform import save_program
 from hp6glue.sim import default_T_source_work, simulate_demonstration
 
 
@@ -58,7 +58,8 @@ def main(out_dir: Path) -> int:
         verdict = f"{len(failed)} failed, first: {failed[0]}" if failed else "ok"
         print(f"  {name}: {len(same)} checked, {verdict}")
     try:
-        files = save_program(program, out_dir / f"{cell.controller.job_name}.JBI")  # the parts, then the main job
+        # every file written: the parts (above the controller's points per job), then the main job
+        files = save_program(program, out_dir / f"{cell.controller.job_name}.JBI")
     except ValidationError as exc:
         print(f"not written: {exc}")
         return 1
