@@ -45,9 +45,9 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         "base",
         0,
-        ("", "errors", "io", "_arrays", "_core", "frames", "motion", "meshes", "checks"),
-        "errors, file reading and atomic writes, array checks, mesh files, the Check record; rotations and "
-        "transforms (the C++ core), the MOVL motion model",
+        ("", "errors", "io", "_arrays", "_core", "frames", "motion", "meshes", "checks", "controllers"),
+        "errors, file reading and atomic writes, array checks, mesh files, the Check record, the controller "
+        "profiles; rotations and transforms (the C++ core), the MOVL motion model",
     ),
     Stage("kinematics", 1, ("robot", "collision"), "the C++ core's robot kinematics and collision scene"),
     Stage("cell", 1, ("cell",), "the cell configuration (TOML) every stage is given"),
@@ -131,11 +131,7 @@ class Violation:
 
 # Today's breaks, each with why it still exists. Remove an entry when its break is fixed (the test
 # fails on a stale entry); never add one without a reason and an issue that removes it.
-WHITELIST: dict[Violation, str] = {
-    Violation("order", "hp6glue.cell", "hp6glue.inform.profiles"): "the cell refuses a controller the INFORM "
-    "writer has no profile for and takes its job-name and RCONF lengths from it (issue 15); the profiles are "
-    "plain data, to move below the cell (issue 16)",
-}
+WHITELIST: dict[Violation, str] = {}
 
 # Breaks that branches still in flight bring, seen in their work trees during this session (none now:
 # h17's device simulator moved to sim/, the live page's scene to commands/record.py). Not checked for
