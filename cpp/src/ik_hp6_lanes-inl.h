@@ -76,6 +76,7 @@ HP6GLUE_LANES_INLINE typename O::V lanes_wrap_pi(typename O::V a) {
   });
 }
 
+// size: lanes_branches is the closed-form solution written once for every SIMD width; ~82 lines, kept whole.
 /// The 8 principal branches of the lanes' poses; R0, R1: columns 0 and 1 of R06, c: the wrist centre.
 template <class O>
 HP6GLUE_LANES_INLINE void lanes_branches(const IkLaneConsts& k, const typename O::V R0[3], const typename O::V R1[3],

@@ -308,6 +308,8 @@ class PathSolver {
                      : PathStatus::Singularity;
   }
 
+  // size: follow() is one greedy walk whose state (pose, spin, branch, failures) lives in its loop; split, it
+  // would pass nine locals between pieces (issue 16 allows a one-line reason).
   PathIkResult follow(std::size_t i0, std::size_t j0, const std::array<double, 6>& q0, int b0, long max_fail,
                       bool* pruned) {
     PathIkResult r = empty_result();

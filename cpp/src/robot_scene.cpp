@@ -235,6 +235,7 @@ double RobotScene::swept_bound(int body, const double* q_a, const double* q_b) c
   return segment_bound(b, P, dq.data());
 }
 
+// size: check_motion is the segment loop with its refinement of the first contact; 83 lines, kept whole.
 MotionResult RobotScene::check_motion(const double* q, std::size_t n, double max_step, bool first_only,
                                       std::vector<MotionResult>* per_segment) const {
   if (!(std::isfinite(max_step) && max_step > 0.0)) throw InvalidArgument("max_step must be finite and > 0");

@@ -312,6 +312,41 @@ def _run_outcome(
                           "stage_timings_s": progress.timings, "registration": tp.registration.summary()})  # fmt: skip
 
 
+def _transfer_skill(
+    demo: Demonstration,
+    beads: Sequence[Any],
+    cell: Cell,
+    cal: Calibration | None,
+    T_work_source: Any,
+    prior: Any,
+    units: str | None,
+    rec: Path,
+) -> ToolPath:
+    """The skill stage of :func:`run_pipeline`: the calibration that wins, and an unregistrable recording as
+    bad input (exit 2) naming the unit it was read in."""
+    from . import skill
+
+    # the calibration named in the cell serves when none was given (loaded here: skill opens no files)
+    named = Calibration.load(cell.tracker.calibration) if cell.tracker.calibration is not None else None
+    try:
+        if prior is not None:
+            # the registration refines the work piece's pose only within the field calibration's uncertainty
+            return skill.transfer_skill(demo, beads, cell, named, registration_prior=prior)
+        # the calibration itself (not only its pose): a saved registration carries its uncertainty along
+        given = cal if cal is not None and cal.T_work_source is not None else T_work_source
+        return skill.transfer_skill(demo, beads, cell, given if given is not None else named)
+    except ValidationError as exc:
+        # The recording cannot be put on the CAD: bad input (exit 2), and the unit is the usual suspect.
+        why = (
+            "--units" if units else "the cell's [tracker] units" if cell.tracker.units else demo.units_reason
+        )
+        raise InputError(
+            f"{exc} -- positions were read in {demo.units} ({why}); if that is not the recording's unit, "
+            "set [tracker] units in the cell or pass --units",
+            path=rec,
+        ) from None
+
+
 def run_pipeline(
     recording: str | os.PathLike[str],
     cell_path: str | os.PathLike[str] | None,
@@ -336,7 +371,7 @@ def run_pipeline(
     cell's ``[tracker] units`` is the unit expected (a file that declares another one is refused); else the
     file's declaration, else the unit inferred from its ranges.
     """
-    from . import plan, skill
+    from . import plan
     from .cad import read_bead_path
 
     rec = _require_inputs(recording, cell_path, dxf, mesh, calibration, field_calibration)
@@ -353,30 +388,7 @@ def run_pipeline(
             dxf=dxf, mesh=mesh, layer=cell.workpiece.bead_layer, mesh_units=cell.workpiece.mesh_unit_m
         )
     with progress.stage("skill transfer"):
-        # the calibration named in the cell serves when none was given (loaded here: skill opens no files)
-        named = Calibration.load(cell.tracker.calibration) if cell.tracker.calibration is not None else None
-        try:
-            if prior is not None:
-                # the registration refines the work piece's pose only within the field calibration's uncertainty
-                tp = skill.transfer_skill(demo, beads, cell, named, registration_prior=prior)
-            else:
-                # the calibration itself (not only its pose): a saved registration carries its uncertainty along
-                given = cal if cal is not None and cal.T_work_source is not None else T_work_source
-                tp = skill.transfer_skill(demo, beads, cell, given if given is not None else named)
-        except ValidationError as exc:
-            # The recording cannot be put on the CAD: bad input (exit 2), and the unit is the usual suspect.
-            why = (
-                "--units"
-                if units
-                else "the cell's [tracker] units"
-                if cell.tracker.units
-                else demo.units_reason
-            )
-            raise InputError(
-                f"{exc} -- positions were read in {demo.units} ({why}); if that is not the recording's unit, "
-                "set [tracker] units in the cell or pass --units",
-                path=rec,
-            ) from None
+        tp = _transfer_skill(demo, beads, cell, cal, T_work_source, prior, units, rec)
     with progress.stage("planning"):
         program = plan.plan_program(tp, cell, robot=robot)
     fidelity = None if ground_truth is None else _score_against_truth(program, ground_truth, robot)

@@ -246,3 +246,54 @@ def test_every_module_says_what_it_is_for() -> None:
 def test_checker_parses_every_module() -> None:
     for path in A.modules_in(SRC).values():
         ast.parse(path.read_text(encoding="utf-8"))
+
+
+# ---- sizes: no file over 600 lines, no Python function over 80 (issue 16) --------------------------
+MAX_FILE_LINES, MAX_FUNCTION_LINES = 600, 80
+
+
+def _size_reasons(text: str) -> set[str]:
+    """Names given a one-line reason in the file: ``# size: NAME ...`` (C++: ``// size: NAME ...``)."""
+    out = set()
+    for line in text.splitlines():
+        s = line.strip()
+        for mark in ("# size:", "// size:"):
+            if s.startswith(mark):
+                out.add(s[len(mark) :].split()[0].rstrip("(),:;"))
+    return out
+
+
+def oversized(files: list[Path]) -> list[str]:
+    """Files over MAX_FILE_LINES and Python functions over MAX_FUNCTION_LINES without a reason in the file."""
+    out = []
+    for f in files:
+        text = f.read_text(encoding="utf-8")
+        reasons = _size_reasons(text)
+        if text.count("\n") > MAX_FILE_LINES and "file" not in reasons:
+            out.append(f"{f}: {text.count(chr(10))} lines")
+        if f.suffix != ".py":
+            continue
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                n = node.end_lineno - node.lineno + 1  # type: ignore[operator]
+                if n > MAX_FUNCTION_LINES and node.name not in reasons:
+                    out.append(f"{f}:{node.lineno}: {node.name} is {n} lines")
+    return out
+
+
+def test_no_file_over_600_lines_and_no_function_over_80() -> None:
+    py = sorted((SRC / "hp6glue").rglob("*.py"))
+    cpp = [p for d in ("src", "include", "bindings") for p in sorted((A.ROOT / "cpp" / d).rglob("*.[ch]*"))]
+    assert not oversized(py + cpp), "split them, or give a one-line `# size: NAME reason` in the file"
+
+
+def test_size_check_finds_a_long_function_and_honours_a_reason(tmp_path: Path) -> None:
+    body = "\n".join(f"    x{i} = {i}" for i in range(85))
+    f = tmp_path / "m.py"
+    f.write_text(f"def long():\n{body}\n", encoding="utf-8")
+    assert oversized([f]) == [f"{f}:1: long is 86 lines"]
+    f.write_text(f"# size: long is one table\ndef long():\n{body}\n", encoding="utf-8")
+    assert oversized([f]) == []
+    g = tmp_path / "big.cpp"
+    g.write_text("int x;\n" * 601, encoding="utf-8")
+    assert oversized([g]) == [f"{g}: 601 lines"]
