@@ -145,6 +145,30 @@ def _pauses(t: Array, still: NDArray[np.bool_]) -> tuple[tuple[float, float], ..
     return tuple(pauses)
 
 
+#: half width (s) of the local fit that reads the worker's progress at a trigger instant
+TRIGGER_FIT_HALF_WINDOW = 0.1
+
+
+def _progress_at(
+    tq: Array, ts: Array, s: Array, half_window: float = TRIGGER_FIT_HALF_WINDOW
+) -> tuple[float, float]:
+    """The worker's progress (m) at the instants ``tq`` = (start, end): a local straight-line fit of the
+    arclength ``s`` (N,) at times ``ts`` over +-``half_window`` s (the samples of the bead only), evaluated at
+    the instant itself, not at the nearest sample. Not the monotone arclength's nearest sample: the tip's
+    white noise along the path (~0.6 mm per sample at the datasheet level through a 160 mm lever) makes its
+    running maximum run ahead by up to a millimetre where the gun moves slowly, and a sample is up to 0.25 mm
+    of path at 60 mm/s. The end is kept at or after the start."""
+    out = []
+    for tc in tq:
+        m = np.abs(ts - tc) <= half_window
+        if m.sum() < 3:
+            out.append(float(np.interp(tc, ts, s)))
+            continue
+        c = np.polyfit(ts[m] - tc, s[m], 1)
+        out.append(float(c[1]))
+    return out[0], max(out[0], out[1])
+
+
 def bead_span_from_trigger(
     assocs: Sequence[BeadAssociation],
     t: Array,
@@ -191,16 +215,17 @@ def bead_span_from_trigger(
         if m.sum() < 2:
             continue
         sel, ss = a.sample_index[m], a.s[m]
+        s_lo, s_hi = _progress_at(np.array([lo, hi]), ts, a.s if a.s_raw is None else a.s_raw)
         out.append(
             dataclasses.replace(
                 a,
                 sample_index=sel,
                 s=ss,
-                t_start=float(t[sel[0]]),
-                t_end=float(t[sel[-1]]),
-                s_start=float(ss[0]),
-                s_end=float(ss[-1]),
-                pauses=tuple(p for p in a.pauses if p[1] > t[sel[0]] and p[0] < t[sel[-1]]),
+                t_start=float(lo),
+                t_end=float(hi),
+                s_start=s_lo,
+                s_end=s_hi,
+                pauses=tuple(p for p in a.pauses if p[1] > lo and p[0] < hi),
                 s_raw=None if a.s_raw is None else a.s_raw[m],
             )
         )
