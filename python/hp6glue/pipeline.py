@@ -302,14 +302,28 @@ def _require_inputs(recording: str | os.PathLike[str], *others: str | os.PathLik
 
 def _run_outcome(
     data: ReportData, cell: Cell, tp: ToolPath, program: RobotProgram, fidelity: Fidelity | None,
-    written: list[Path], progress: Progress,
+    written: list[Path], progress: Progress, from_trigger: bool = False,
 ) -> Outcome:  # fmt: skip
     """A run's outcome: the report data (with the tracker-field plots), the job files, the fidelity."""
     if cell.tracker.field_calibration is not None:
         data.plots.extend(field_plots(cell.tracker.field_calibration))
     return Outcome(data, job=written[-1] if written else None, extra_jobs=written[:-1], fidelity=fidelity,
                    facts={"command": "run", "waypoints": len(program), "planning_timings_s": program.timings,
-                          "stage_timings_s": progress.timings, "registration": tp.registration.summary()})  # fmt: skip
+                          "stage_timings_s": progress.timings, "registration": tp.registration.summary(),
+                          "bead_ends": _bead_ends(cell, tp, from_trigger)})  # fmt: skip
+
+
+def _bead_ends(cell: Cell, tp: ToolPath, from_trigger: bool) -> list[dict[str, Any]]:
+    """summary.json's ``bead_ends``: each bead's start and end with their uncertainty along the path."""
+    from .calibrate.tracker import FieldCalibration
+    from .skill.beads import along_path_sigma, bead_ends
+
+    held = None
+    if cell.tracker.field_calibration is not None:
+        held = FieldCalibration.load(cell.tracker.field_calibration).report.get("held_out_after")
+    T = cell.tracker.T_marker_tip
+    lever = 0.0 if T is None else float(np.linalg.norm(T[:3, 3]))
+    return bead_ends(tp, *along_path_sigma(tp, lever, held), from_trigger)
 
 
 def _transfer_skill(
@@ -400,7 +414,8 @@ def run_pipeline(
     with progress.stage("report"):
         data = build_report(title or f"Gluing job {cell.controller.job_name}", cell, demo, beads, tp, program,
                             fidelity, facts, notes, robot)  # fmt: skip
-        outcome = _run_outcome(data, cell, tp, program, fidelity, written, progress)
+        outcome = _run_outcome(data, cell, tp, program, fidelity, written, progress,
+                               getattr(demo, "trigger", None) is not None)
         if tp.registration.method == "automatic":
             save_registration(outcome, tp, cell, out_dir)
         write_outputs(outcome, out_dir, view=True)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +21,7 @@ from .model import (
     BeadAssociation,
     DensePath,
     PathProfile,
+    ToolPath,
     WorkSamples,
 )
 from .profile import apply_adjustments, orientation_profile, speed_profile
@@ -245,4 +246,48 @@ def bead_waypoints(
         spin_free=np.concatenate([free[:1], free, free[-1:]]),
         on=1 + int(np.searchsorted(keep, on_k)),
         off=1 + int(np.searchsorted(keep, off_k)),
+    )
+
+
+def bead_ends(tp: ToolPath, along_path_sigma: float, basis: str, from_trigger: bool) -> list[dict[str, Any]]:
+    """Each bead's start and end for summary.json: arclength on the CAD path (mm, in the direction laid),
+    the work-frame points, how they were found, and their uncertainty along the path (mm, 1 sigma:
+    ``along_path_sigma`` m, as ``basis`` explains). Position along the path comes from where the tracker put
+    the tip at those instants, so the tracker's own error along the path moves it."""
+    out = []
+    for info, (dp, _prof, _T) in zip(tp.beads, tp.profiles, strict=True):
+        pts = dp.at(np.array([info.s_start, info.s_end]))[0]
+        out.append({
+            "bead": int(info.bead),
+            "from": "trigger" if from_trigger else "motion",
+            "s_start_mm": info.s_start * 1e3,
+            "s_end_mm": info.s_end * 1e3,
+            "start_work_mm": (pts[0] * 1e3).tolist(),
+            "end_work_mm": (pts[1] * 1e3).tolist(),
+            "t_start_s": info.t_start,
+            "t_end_s": info.t_end,
+            "along_path_uncertainty_mm": along_path_sigma * 1e3,
+            "uncertainty_basis": basis,
+        })  # fmt: skip
+    return out
+
+
+def along_path_sigma(
+    tp: ToolPath, lever: float, field_held_out: dict[str, Any] | None
+) -> tuple[float, str]:
+    """The uncertainty (m, 1 sigma) of a bead start or end along the path, and what it rests on.
+
+    With a tracker field calibration (``field_held_out``: its report's ``held_out_after``) the samples were
+    corrected: what is left is the calibration's held-out error, the orientation's through the sensor's
+    ``lever`` (m) to the tip. Without one, the tracker's error along the path at an instant is not observable
+    (on a straight stretch it moves the tip along the path, which the CAD path cannot tell from the hand's
+    progress): the registration's lateral residual, the same error seen across the path, stands for it."""
+    if field_held_out is not None:
+        p = float(field_held_out["position_rms_mm"]) * 1e-3
+        r = math.radians(float(field_held_out["rotation_rms_deg"])) * lever
+        return math.hypot(p, r), "tracker field calibration: its held-out error at the tip (RMS)"
+    sigma = float(tp.registration.residual_xy_rms)
+    return sigma, (
+        "no tracker field calibration: the tracker's error along the path is not observable; the "
+        "registration's lateral residual RMS stands for it"
     )
