@@ -46,6 +46,7 @@ __all__ = [
     "SimulatedLiberty",
     "SimulatedWorker",
     "worker_for_cell",
+    "worker_for_world",
 ]
 
 _DEFAULT_LIST = (2, 4, 1)  # the power-up output list
@@ -109,6 +110,24 @@ def worker_for_cell(
     sim = simulate_demonstration(bead.points, bead.normals, closed=bead.closed, tracker=tracker, seed=seed,
                                  T_source_work=T_SW, T_source_reference=T_ref if reference_station else None,
                                  **kw)  # fmt: skip
+    return SimulatedWorker.from_simulation(sim), sim
+
+
+def worker_for_world(world: Any, bead: Any, *, reference_station: bool = True) -> tuple[SimulatedWorker, Any]:
+    """A simulated worker in one of the shared worlds (:func:`hp6glue.sim.worlds.draw_world`: its source pose,
+    sensor mount, skill, static field and noise) gluing ``bead`` (``points``, ``normals``, ``closed``), with a
+    static reference sensor on station 2; returns the worker and the simulation (ground truth). The unit drops
+    no frame, so the tracker's dropouts and repeated rows are switched off."""
+    import dataclasses
+
+    from .demonstration import simulate_demonstration
+
+    T_ref = np.eye(4)
+    T_ref[:3, 3] = world.T_source_work[:3, 3] + np.array([0.0, 0.25, 0.0])
+    tracker = dataclasses.replace(world.tracker, dropout_rate=0.0, repeat_fraction=0.0)
+    sim = simulate_demonstration(bead.points, bead.normals, closed=bead.closed, skill=world.skill, tracker=tracker,
+                                 T_source_work=world.T_source_work, T_marker_tip=world.T_marker_tip, seed=world.seed,
+                                 field=world.field, T_source_reference=T_ref if reference_station else None)  # fmt: skip
     return SimulatedWorker.from_simulation(sim), sim
 
 
