@@ -46,3 +46,26 @@ def test_trigger_bead_ends_in_run_within_2_mm_with_the_field_calibration(cell, b
     assert "no tracker field calibration" in plain.basis
     assert plain.error.max() < 3 * plain.uncertainty
     assert plain.error.max() > cal.error.max()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_trigger_instant_is_read_between_samples_and_not_from_the_running_maximum(seed):
+    """A slow gun (15 mm/s) whose tip jitters 0.6 mm RMS along the path (the datasheet's orientation noise
+    through a 160 mm lever), a trigger instant between two samples: the bead starts and ends within 0.2 mm of
+    the progress there (the monotone arclength's next sample runs ~1 mm ahead)."""
+    import numpy as np
+
+    from hp6glue.skill import bead_span_from_trigger
+    from hp6glue.skill.model import BeadAssociation
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(2400) / 240.0
+    s_true = 0.015 * t
+    s_raw = s_true + rng.normal(0, 0.0006, len(t))
+    a = BeadAssociation(0, False, np.arange(len(t)), np.maximum.accumulate(s_raw), 0.0, t[-1], 0.0, s_raw.max(),
+                        (), s_raw)  # fmt: skip
+    on, off = 2.0 + 0.4 / 240, 8.0 + 0.7 / 240
+    (b,) = bead_span_from_trigger([a], t, [(on, True), (off, False)], 0.15, -0.1)
+    want = 0.015 * np.array([on + 0.15, off + 0.1])
+    assert abs(b.t_start - (on + 0.15)) < 1e-9 and abs(b.t_end - (off + 0.1)) < 1e-9
+    assert np.abs(np.array([b.s_start, b.s_end]) - want).max() < 0.0002
