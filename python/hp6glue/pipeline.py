@@ -414,8 +414,9 @@ def run_pipeline(
     with progress.stage("report"):
         data = build_report(title or f"Gluing job {cell.controller.job_name}", cell, demo, beads, tp, program,
                             fidelity, facts, notes, robot)  # fmt: skip
-        outcome = _run_outcome(data, cell, tp, program, fidelity, written, progress,
-                               getattr(demo, "trigger", None) is not None)
+        outcome = _run_outcome(
+            data, cell, tp, program, fidelity, written, progress, getattr(demo, "trigger", None) is not None
+        )
         if tp.registration.method == "automatic":
             save_registration(outcome, tp, cell, out_dir)
         write_outputs(outcome, out_dir, view=True)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-import trigger_cases as TC  # noqa: E402
+import trigger_cases as TC
 from hp6glue.cad import read_bead_path
 from hp6glue.calibrate.tracker_plan import load_poses, plan_tracker_calibration
 from hp6glue.cell import load_cell
@@ -34,7 +34,9 @@ def test_trigger_bead_ends_in_run_within_2_mm_with_the_field_calibration(cell, b
     w = draw_world(2, bead.points)
     assert w.mount == "up the body"  # the longest lever: orientation error moves the tip the most
     fcal = TC.field_calibration(w, cell, r["job"], load_poses(r["poses"]), tmp_path / "tracker-cal.json")
-    res = {x.calibrated: x for x in TC.trigger_case(cell, bead, 2, 2.0, 1.5, tmp_path / "case", field_cal=fcal)}
+    res = {
+        x.calibrated: x for x in TC.trigger_case(cell, bead, 2, 2.0, 1.5, tmp_path / "case", field_cal=fcal)
+    }
     for x in res.values():
         print(f"world 2, {'with' if x.calibrated else 'without'} the field calibration: bead start, end "
               f"{x.error[0] * 1e3:.2f}, {x.error[1] * 1e3:.2f} mm from the true trigger positions "

@@ -41,7 +41,9 @@ def _as_demo(rec):
     from types import SimpleNamespace
 
     code = rec.error_code[0]
-    flags = np.where(code == ord("u"), FLAG_OUT_OF_MAP, np.where(code != 0, FLAG_DEVICE_ERROR, 0)).astype(np.uint8)
+    flags = np.where(code == ord("u"), FLAG_OUT_OF_MAP, np.where(code != 0, FLAG_DEVICE_ERROR, 0)).astype(
+        np.uint8
+    )
     return SimpleNamespace(t=rec.frame / rec.rate_hz, position=rec.position[0], quaternion=rec.quaternion[0],
                            flags=flags)  # fmt: skip
 

@@ -272,9 +272,7 @@ def bead_ends(tp: ToolPath, along_path_sigma: float, basis: str, from_trigger: b
     return out
 
 
-def along_path_sigma(
-    tp: ToolPath, lever: float, field_held_out: dict[str, Any] | None
-) -> tuple[float, str]:
+def along_path_sigma(tp: ToolPath, lever: float, field_held_out: dict[str, Any] | None) -> tuple[float, str]:
     """The uncertainty (m, 1 sigma) of a bead start or end along the path, and what it rests on.
 
     With a tracker field calibration (``field_held_out``: its report's ``held_out_after``) the samples were
