@@ -9,8 +9,8 @@ stages up to the skill transfer, which decide them; planning and the report are 
 tests/python/test_record_trigger.py runs the whole of `run`) against where the glue truly started and stopped
 (tests/python/trigger_cases.py).
 
-Run: .venv/bin/python benchmarks/bench_trigger.py [WORLDS] [TIMINGS]   (default 5 worlds x 4 timings = 20 cases;
-~15 s CPU per case)
+Run: .venv/bin/python benchmarks/bench_trigger.py [WORLDS] [TIMINGS]   (default 5 worlds x 4 timings = 20 cases,
+each its own demonstration seed; ~15 s CPU per case)
 """
 
 from __future__ import annotations
@@ -40,24 +40,24 @@ def main() -> None:
     bead = read_bead_path(dxf=wp.dxf, mesh=wp.mesh, layer=wp.bead_layer, mesh_units=wp.mesh_unit_m)[0]
     rows: dict[bool, list] = {True: [], False: []}
     print(
-        "| world | mount | press, release s | with: start, end mm (sigma mm) | without: start, end mm (sigma mm) |"
+        "| world | demo seed | mount | press, release s | with: start, end mm (sigma mm) | without: start, end mm (sigma mm) |"
     )
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as d:
         r = plan_tracker_calibration(cell, Path(d) / "plan", n_poses=120)
         job = (r["job"], load_poses(r["poses"]))
         for ws in range(n_worlds):
             fcal = TC.field_calibration(draw_world(ws, bead.points), cell, *job, Path(d) / f"cal{ws}.json")
             for k, (a, b) in enumerate(TIMINGS[:n_timings]):
-                res = TC.trigger_case(
-                    cell, bead, ws, a, b, Path(d) / f"w{ws}-{k}", field_cal=fcal, full_run=False
-                )
+                seed = 100 * ws + k  # a demonstration of its own per case
+                res = TC.trigger_case(cell, bead, ws, a, b, Path(d) / f"w{ws}-{k}", field_cal=fcal, full_run=False,
+                                      demo_seed=seed)  # fmt: skip
                 cells = {x.calibrated: x for x in res}
                 for x in res:
                     rows[x.calibrated].append(x)
                 txt = [f"{cells[c].error[0] * 1e3:.2f}, {cells[c].error[1] * 1e3:.2f} ({cells[c].uncertainty * 1e3:.2f})"
                        for c in (True, False)]  # fmt: skip
-                print(f"| {ws} | {res[0].mount} | {a}, {b} | {txt[0]} | {txt[1]} |", flush=True)
+                print(f"| {ws} | {seed} | {res[0].mount} | {a}, {b} | {txt[0]} | {txt[1]} |", flush=True)
     for c, xs in rows.items():
         e = np.concatenate([x.error for x in xs]) * 1e3
         z = np.concatenate([x.error / x.uncertainty for x in xs])

@@ -7,6 +7,7 @@ press + on_lead and at release - off_lag)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,14 +95,16 @@ def run_bead_ends(rec: Path, pivot: Path, fcal: Path | None) -> list[dict]:
 
 def trigger_case(cell, bead, world_seed: int, press_after: float, release_before: float, tmp: Path,
                  field_cal: Path | None = None, without: bool = True,
-                 full_run: bool = True) -> list[TriggerResult]:  # fmt: skip
+                 full_run: bool = True, demo_seed: int | None = None) -> list[TriggerResult]:  # fmt: skip
     """One worker in world ``world_seed`` pressing ``press_after`` s into the motion along the path and
     releasing ``release_before`` s before its end; run without (``without``) and with the world's field
-    calibration ``field_cal`` (:func:`field_calibration`), when given. ``full_run``: the whole of
+    calibration ``field_cal`` (:func:`field_calibration`), when given; ``demo_seed`` seeds the demonstration
+    (the hand's wander, the tracker's noise) in that world. ``full_run``: the whole of
     ``run_pipeline`` and its summary.json; else only its stages up to the skill transfer
     (:func:`run_bead_ends`), which decide the bead ends, for sweeps."""
     w = draw_world(world_seed, bead.points)
-    _, sim = devsim.worker_for_world(w, bead)
+    # the worker's own wander and the tracker's noise from demo_seed (default: the world's)
+    _, sim = devsim.worker_for_world(w if demo_seed is None else dataclasses.replace(w, seed=demo_seed), bead)
     moving = np.flatnonzero(sim.phase == 2)
     press = sim.t[moving[0]] + press_after
     release = sim.t[moving[-1] + 1] - release_before
