@@ -264,7 +264,16 @@ class Scene:
         model = robot.model if hasattr(robot, "model") else robot
         ref = [] if q_ref is None else [float(v) for v in np.asarray(q_ref, dtype=float).ravel()]
         # Link meshes are read here (trimesh, or assimp isolated), never by assimp inside this process.
-        self._core = _core.RobotScene(model, ref, mesh_loader=read_mesh)
+        try:
+            self._core = _core.RobotScene(model, ref, mesh_loader=read_mesh)
+        except ValueError as exc:
+            if not str(exc).startswith("RobotScene: joint"):
+                raise  # an argument of ours (q_ref), not the robot's file
+            # a chain the motion check cannot bound (a prismatic joint, a joint that moves no link): the
+            # URDF is the user's input
+            raise InputError(
+                f"this robot cannot be collision-checked: {exc}", path=getattr(robot, "source", None)
+            ) from None
         self._core.allow_adjacent()
 
     # ---- building ---------------------------------------------------------------------------------

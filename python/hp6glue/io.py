@@ -231,15 +231,21 @@ def json_ready(obj: object) -> object:
 
 
 def raised_in(exc: BaseException, package: str) -> bool:
-    """Whether ``exc`` was raised inside ``package`` (its innermost Python frame is one of its modules).
+    """Whether ``exc`` was raised inside ``package``: the innermost frame that is ``package``'s or
+    hp6glue's own is ``package``'s (so an error from a library it calls, e.g. numpy under ezdxf, counts).
 
     Readers use it to tell a library's complaint about a malformed file (an InputError) from a programming
     error in hp6glue's own code, which must surface as itself.
     """
+
+    def within(name: str, pkg: str) -> bool:
+        return name == pkg or name.startswith(pkg + ".")
+
+    owner = ""
     tb = exc.__traceback__
-    if tb is None:
-        return False
-    while tb.tb_next is not None:
+    while tb is not None:
+        name = str(tb.tb_frame.f_globals.get("__name__", ""))
+        if within(name, package) or within(name, "hp6glue"):
+            owner = name
         tb = tb.tb_next
-    name = str(tb.tb_frame.f_globals.get("__name__", ""))
-    return name == package or name.startswith(package + ".")
+    return within(owner, package)

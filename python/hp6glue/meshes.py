@@ -253,9 +253,11 @@ def _trimesh_arrays(path: str | os.PathLike[str], file_type: str, max_triangles:
         raise InputError(
             f"not a readable {file_type.upper()} file (text that is not UTF-8)", path=name
         ) from None
-    except (*_TRIMESH_ERRORS, AssertionError) as exc:
-        if isinstance(exc, AssertionError) and not raised_in(exc, "trimesh"):
-            raise  # trimesh's glTF reader asserts on inconsistent buffers; any other assert is ours
+    except (*_TRIMESH_ERRORS, AssertionError, UnboundLocalError) as exc:
+        if isinstance(exc, AssertionError | UnboundLocalError) and not raised_in(exc, "trimesh"):
+            # trimesh's glTF reader asserts on inconsistent buffers, and reads its never-set ``access`` on a
+            # glTF with meshes but no accessors (trimesh/exchange/gltf); the same errors from us are bugs
+            raise
         raise InputError(
             f"not a readable {file_type.upper()} file ({type(exc).__name__}: {exc})", path=name
         ) from None

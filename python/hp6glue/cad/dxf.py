@@ -75,6 +75,7 @@ def _ezdxf_errors() -> tuple[type[BaseException], ...]:
         AttributeError,
         ZeroDivisionError,
         EOFError,
+        AssertionError,  # ezdxf asserts on a layout name of the wrong type (layouts.py, __contains__)
     )
 
 

@@ -399,7 +399,10 @@ def _parse_fast(
         if col.dtype.kind in "fiu":
             out[:, j] = col.to_numpy(dtype=np.float64)
         elif col.dtype.kind == "O":
-            out[:, j] = pd.to_numeric(col, errors="coerce").to_numpy(dtype=np.float64)
+            try:
+                out[:, j] = pd.to_numeric(col, errors="coerce").to_numpy(dtype=np.float64)
+            except OverflowError:  # an integer past float's range: pandas raises despite "coerce"
+                return out, np.zeros(n, dtype=bool)  # every row to the slow path, which reads it as float()
         else:
             good[:] = False
     good &= ~np.isnan(out).any(axis=1)  # not numbers, or "nan" itself (the slow path keeps that)

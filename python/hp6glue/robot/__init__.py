@@ -101,6 +101,8 @@ class Robot:
 
     def __init__(self, model: _core.RobotModel, rconf_convention: RconfConvention | None = None) -> None:
         self._model = model
+        #: The URDF file the chain was read from (its display name), for error messages; None otherwise.
+        self.source: str | None = None
         #: The RCONF convention used by :meth:`rconf` and :attr:`IkSolutions.rconf`.
         self.rconf_convention = rconf_convention or RconfConvention()
 
@@ -128,7 +130,9 @@ class Robot:
             model = _core.RobotModel.from_urdf_string(text, base, tip, base_dir)
         except InputError as exc:
             raise InputError(str(exc).replace("<urdf string>: ", ""), path=display_name(path)) from None
-        return cls(model)
+        robot = cls(model)
+        robot.source = display_name(path)
+        return robot
 
     # ---- description ----------------------------------------------------------------------------
     @property
