@@ -31,3 +31,22 @@ def as_real(a: ArrayLike, name: str) -> Array:
     if np.iscomplexobj(a):
         raise ValueError(f"{name}: complex values are not accepted")
     return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def as_finite(a: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
+    """``a`` as a float64 array of ``shape`` (``-1``: any length) with every value finite, for values read
+    from files (``()``: one number); ``ValueError`` naming ``name`` otherwise: a ragged list, text, ``None``
+    or an integer past float's range included."""
+    try:
+        complex_values = np.iscomplexobj(a)
+        arr = np.array(a, dtype=np.float64)  # not ascontiguousarray: that makes one number shape (1,)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(f"{name}: not numbers ({exc})") from None
+    if complex_values:
+        raise ValueError(f"{name}: complex values are not accepted")
+    if arr.ndim != len(shape) or any(want not in (-1, got) for want, got in zip(shape, arr.shape)):
+        want_text = "(" + ", ".join("N" if d == -1 else str(d) for d in shape) + ")"
+        raise ValueError(f"{name}: expected shape {want_text}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name}: not finite")
+    return arr

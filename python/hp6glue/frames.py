@@ -48,6 +48,7 @@ __all__ = [
     "quat_slerp",
     "quat_average",
     "check_rotation",
+    "check_transform",
     "make_transform",
     "compose",
     "invert",
@@ -262,6 +263,13 @@ def check_rotation(R: ArrayLike, name: str = "R") -> None:
     """Raise ``ValueError`` naming ``name`` and the index unless every matrix is a proper rotation."""
     m, _ = _batch(R, (3, 3), name)
     _core.check_rotation_matrices(m, name)
+
+
+def check_transform(T: ArrayLike, name: str = "T") -> None:
+    """Raise ``ValueError`` naming ``name`` and the index unless every (4, 4) matrix is a rigid transform:
+    finite, a proper rotation block, bottom row (0, 0, 0, 1)."""
+    b, _ = _batch(T, (4, 4), name)
+    _core.check_transforms(b, name)
 
 
 # ---- rigid transforms ---------------------------------------------------------------------------

@@ -188,6 +188,53 @@ def _seeds_calibration() -> list[bytes]:
     return [json.dumps(d, indent=2).encode("utf-8")]
 
 
+def _seeds_tracker_cal() -> list[bytes]:
+    """A tracker-cal.json as FieldCalibration.save writes it: a fitted polynomial and a B-spline field."""
+    from hp6glue.calibrate.field_model import FieldModel, fit_coefficients
+    from hp6glue.calibrate.tracker import FieldCalibration
+
+    rng = np.random.default_rng(7)
+    lo, hi = np.array([-0.3, -0.4, 0.1]), np.array([0.5, 0.4, 0.6])
+    p = lo + (hi - lo) * rng.random((60, 3))
+    out = []
+    for kind, size in (("polynomial", 2), ("bspline", 2)):
+        m = FieldModel(kind, size, 1e-4, lo, hi)
+        m.coef = fit_coefficients(m, m.basis(p), 1e-3 * rng.normal(size=(60, 6)), np.ones(60))
+        T = np.eye(4)
+        T[:3, 3] = (0.9, 0.1, 0.2)
+        cal = FieldCalibration(T, np.eye(4), m, 1e-4, 2e-4, {"name": "example", "fingerprint": "abc"},
+                               {"poses_used": 60}, np.diag([1e-8] * 3 + [1e-8] * 3))  # fmt: skip
+        out.append(_written(cal.save))
+    return out
+
+
+def _seeds_cal_poses() -> list[bytes]:
+    """A poses.json in the layout the calibration planner writes (three poses)."""
+    poses = []
+    for k in range(3):
+        T = np.eye(4)
+        T[:3, 3] = (0.8 + 0.05 * k, 0.1 * k, 0.5)
+        poses.append({"index": k, "T_base_flange": T.tolist(), "q_rad": [0.1 * k] * 6, "move_s": 1.5,
+                      "hold_start_s": 3.5 * k, "hold_s": 2.0})  # fmt: skip
+    d = {"what": "hp6glue tracker calibration poses", "job": "CALIB.JBI",
+         "cell": {"name": "example", "fingerprint": "abc"}, "T_flange_sensor_nominal": np.eye(4).tolist(),
+         "T_base_source_nominal": None, "hold_s": 2.0, "vj_pct": 20.0, "duration_s": 12.5, "poses": poses}  # fmt: skip
+    return [json.dumps(d, indent=1).encode("utf-8")]
+
+
+def _read_tracker_cal(path: Path) -> object:
+    from hp6glue.calibrate.tracker import FieldCalibration
+
+    cal = FieldCalibration.load(path)
+    return cal.correct(np.array([[0.1, 0.0, 0.3]]), np.array([[1.0, 0.0, 0.0, 0.0]]))  # and evaluate it
+
+
+def _read_cal_poses(path: Path) -> object:
+    from hp6glue.calibrate.tracker_plan import load_poses
+
+    return load_poses(path)
+
+
 def _seeds_points() -> list[bytes]:
     return [
         b"name,source_x_mm,source_y_mm,source_z_mm,work_x_mm,work_y_mm,work_z_mm\n"
@@ -276,6 +323,58 @@ def _cli(argv: Callable[[Path], list[str]]) -> Callable[[Path], object]:
     return read
 
 
+_FIXTURES: dict[str, Path] = {}
+
+
+def _fixture(name: str) -> str:
+    """A file a CLI target needs beside its fuzzed input, made once per process in a temporary folder
+    removed at exit: the demo's simulated ``recording`` and ``calibration`` (no field distortion), and a
+    36-pose tracker calibration plan (``poses``) with its simulated run (``calibration_run``)."""
+    if not _FIXTURES:
+        import atexit
+        import shutil
+        import tempfile
+
+        from hp6glue.calibrate.tracker_plan import load_poses, plan_tracker_calibration
+        from hp6glue.capture.writers import write_binary
+        from hp6glue.cell import load_cell
+        from hp6glue.pipeline import prepare_demo_inputs
+        from hp6glue.sim.robot_run import random_calibration_world, simulate_calibration_run
+
+        d = Path(tempfile.mkdtemp(prefix="hp6glue-fuzz-"))
+        atexit.register(shutil.rmtree, d, True)
+        inputs = prepare_demo_inputs(d / "demo", seed=2, field=False)
+        cell = load_cell(None)
+        plan_tracker_calibration(cell, d / "calib", n_poses=36, hold_s=1.0)
+        poses = load_poses(d / "calib" / "poses.json")
+        T_bs, T_fs, field = random_calibration_world(cell, poses, 0)
+        rec, _truth = simulate_calibration_run(d / "calib" / "CALIB.JBI", cell, T_base_source=T_bs,
+                                               T_flange_sensor=T_fs, field=field, seed=0)  # fmt: skip
+        write_binary(d / "calib" / "run.bin", rec)
+        _FIXTURES.update(recording=inputs["recording"], calibration=inputs["calibration"],
+                         poses=d / "calib" / "poses.json", calibration_run=d / "calib" / "run.bin")  # fmt: skip
+    return str(_FIXTURES[name])
+
+
+def _seeds_cal_poses_planned() -> list[bytes]:
+    return [Path(_fixture("poses")).read_bytes()]
+
+
+def _seeds_cell_for_run() -> list[bytes]:
+    _fixture("recording")  # made here, in the parent, so every forked child finds it
+    return _seeds_cell()
+
+
+def _run_argv(p: Path) -> list[str]:
+    return ["run", "--recording", _fixture("recording"), "--calibration", _fixture("calibration"), "--cell",
+            str(p), "--out", str(p.parent / "run-out"), "--json", "--no-progress"]  # fmt: skip
+
+
+def _solve_argv(p: Path) -> list[str]:
+    return ["calibrate", "tracker", "solve", "--recording", _fixture("calibration_run"), "--poses", str(p),
+            "--out", str(p.parent / "tracker-cal.json"), "--json"]  # fmt: skip
+
+
 def _card(path: Path) -> str:
     card = path.parent / "card"
     card.mkdir(exist_ok=True)
@@ -294,6 +393,11 @@ CLI_TARGETS: dict[str, Target] = {
         Target(
             "cli_upload", ".JBI", _seeds_jbi, _cli(lambda p: ["upload", str(p), "--to", "media:" + _card(p)])
         ),
+        Target("cli_pivot", ".bin", _seeds_binary, _cli(lambda p: ["calibrate", "pivot", str(p), "--json"])),
+        Target("cli_view", ".toml", _seeds_cell,
+               _cli(lambda p: ["view", "--cell", str(p), "--out", str(p.parent / "view.html"), "--json"])),  # fmt: skip
+        Target("cli_run", ".toml", _seeds_cell_for_run, _cli(_run_argv)),
+        Target("cli_tracker_solve", ".json", _seeds_cal_poses_planned, _cli(_solve_argv)),
     )
 }
 
@@ -317,6 +421,8 @@ TARGETS: dict[str, Target] = {
         Target("urdf", ".urdf", _seeds_urdf, _read_urdf),
         Target("calibration", ".json", _seeds_calibration, _read_calibration),
         Target("points", ".csv", _seeds_points, _read_points),
+        Target("tracker_cal", ".json", _seeds_tracker_cal, _read_tracker_cal),
+        Target("cal_poses", ".json", _seeds_cal_poses, _read_cal_poses),
     )
 }
 

@@ -18,7 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
-__all__ = ["CANDIDATES", "FieldModel", "choose_model", "fit_coefficients"]
+from .._arrays import as_finite
+
+__all__ = ["CANDIDATES", "SIZE_RANGE", "FieldModel", "choose_model", "fit_coefficients"]
 
 Array = NDArray[np.float64]
 
@@ -28,6 +30,12 @@ CANDIDATES: tuple[tuple[str, int, float], ...] = tuple(
     + [("bspline", n, lam) for n in (2, 3) for lam in (1e-4, 1e-2, 1.0)]
 )
 
+
+#: The sizes a model may have (polynomial degree, B-spline intervals per axis), inclusive: the solver tries
+#: degrees 2-4 and 2-3 intervals (:data:`CANDIDATES`); a file is refused outside these ranges, so a corrupt
+#: size cannot ask for millions of basis functions (a 6-interval B-spline has 729, evaluated 8,192 samples at a
+#: time: 48 MB).
+SIZE_RANGE: dict[str, tuple[int, int]] = {"polynomial": (1, 6), "bspline": (1, 6)}
 
 _PENALTIES: dict[tuple[str, int], Array] = {}
 
@@ -152,14 +160,29 @@ class FieldModel:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> FieldModel:
-        m = cls(str(d["kind"]), int(d["size"]), float(d["regularisation"]),
-                np.asarray(d["box_lo_m"], float), np.asarray(d["box_hi_m"], float))  # fmt: skip
-        if m.kind not in ("polynomial", "bspline"):
-            raise ValueError(f"unknown field model kind {m.kind!r}")
-        m.column_mean = None if d.get("column_mean") is None else np.asarray(d["column_mean"], float)
-        m.coef = None if d.get("coefficients") is None else np.asarray(d["coefficients"], float)
-        if m.coef is not None and m.coef.shape != (m.n_basis, 6):
-            raise ValueError(f"coefficients: expected shape ({m.n_basis}, 6), got {m.coef.shape}")
+        """The model of a tracker-cal.json's ``model`` object; ``ValueError`` naming the key for a value
+        out of its range (:data:`SIZE_RANGE`: the work and memory of an evaluation are bounded) or an array
+        of the wrong shape or not finite."""
+        if not isinstance(d, dict):
+            raise ValueError("model: not an object")
+        kind = d["kind"]
+        if kind not in SIZE_RANGE:
+            raise ValueError(f"model.kind: unknown field model kind {kind!r}")
+        size, lo_size, hi_size = d["size"], *SIZE_RANGE[kind]
+        if not isinstance(size, int) or isinstance(size, bool) or not lo_size <= size <= hi_size:
+            raise ValueError(f"model.size: a whole number from {lo_size} to {hi_size} for a {kind}, got {size!r}")
+        lam = float(d["regularisation"])
+        if not (np.isfinite(lam) and lam >= 0.0):
+            raise ValueError(f"model.regularisation: must be finite and >= 0, got {lam}")
+        lo = as_finite(d["box_lo_m"], (3,), "model.box_lo_m")
+        hi = as_finite(d["box_hi_m"], (3,), "model.box_hi_m")
+        if not (hi > lo).all():
+            raise ValueError("model.box_hi_m: must exceed box_lo_m on every axis")
+        m = cls(kind, size, lam, lo, hi)
+        if d.get("column_mean") is not None:
+            m.column_mean = as_finite(d["column_mean"], (m.n_basis,), "model.column_mean")
+        if d.get("coefficients") is not None:
+            m.coef = as_finite(d["coefficients"], (m.n_basis, 6), "model.coefficients")
         return m
 
 

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from .. import frames
+from .._arrays import as_finite
 from ..errors import InputError
 from .calibration import read_json_object, write_json
 from .field_model import FieldModel, choose_model, fit_coefficients
@@ -140,20 +141,28 @@ class FieldCalibration:
         p = Path(path)
         d = read_json_object(p)
         try:
-            T_bs = np.asarray(d["T_base_source"], float)
-            T_fs = np.asarray(d["T_flange_sensor"], float)
-            for key, T in (("T_base_source", T_bs), ("T_flange_sensor", T_fs)):
-                if T.shape != (4, 4):
-                    raise ValueError(f"{key}: expected a 4x4 matrix, got shape {T.shape}")
-                frames.check_rotation(T[:3, :3], key)
+            T_bs = as_finite(d["T_base_source"], (4, 4), "T_base_source")
+            T_fs = as_finite(d["T_flange_sensor"], (4, 4), "T_flange_sensor")
+            frames.check_transform(T_bs, "T_base_source")
+            frames.check_transform(T_fs, "T_flange_sensor")
             model = FieldModel.from_dict(d["model"])
             if model.coef is None:
                 raise ValueError("model: no coefficients")
-            cov = None if d.get("covariance") is None else np.asarray(d["covariance"], float).reshape(6, 6)
-            return cls(T_bs, T_fs, model, float(d["sigma_translation_m"]), float(d["sigma_rotation_rad"]),
-                       dict(d.get("cell", {})), dict(d.get("report", {})), cov)  # fmt: skip
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise InputError(f"not a tracker field calibration: {exc}", path=p) from None
+            sigma = [float(as_finite(d[k], (), k)) for k in ("sigma_translation_m", "sigma_rotation_rad")]
+            if min(sigma) < 0.0:
+                raise ValueError(f"sigma_translation_m, sigma_rotation_rad: must be >= 0, got {sigma}")
+            cov = None if d.get("covariance") is None else as_finite(d["covariance"], (6, 6), "covariance")
+            cell, report = d.get("cell", {}), d.get("report", {})
+            if not isinstance(cell, dict) or not isinstance(report, dict):
+                raise ValueError("cell and report: must be objects")
+            return cls(T_bs, T_fs, model, sigma[0], sigma[1], dict(cell), dict(report), cov)
+        except (ValueError, KeyError, TypeError, OverflowError) as exc:
+            raise InputError(f"not a tracker field calibration: {_reason(exc)}", path=p) from None
+
+
+def _reason(exc: Exception) -> str:
+    """A reader's message for ``exc``: a missing key is named as such."""
+    return f"no {exc} key" if isinstance(exc, KeyError) else str(exc)
 
 
 # ---- the solve ------------------------------------------------------------------------------------------

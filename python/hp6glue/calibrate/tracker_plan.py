@@ -21,8 +21,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import frames
+from .._arrays import as_finite
 from ..errors import InputError, ValidationError
-from ..io import atomic_write, read_input_text
+from ..io import atomic_write
+from .calibration import read_json_object
 
 __all__ = ["calibration_mount", "calibration_tool_path", "move_time", "plan_tracker_calibration"]
 
@@ -213,15 +216,36 @@ def _nominal_source(cell: Any) -> list | None:
     return None if T is None else (np.linalg.inv(cell.robot.T_world_base) @ T).tolist()
 
 
+#: The most poses a poses.json may list (a 10-minute run holds ~120-200): bounds the hold matching's work.
+MAX_POSES = 2000
+#: The longest hold a pose may ask for (s).
+MAX_HOLD_S = 600.0
+
+
 def load_poses(path: str | Path) -> dict[str, Any]:
-    """Read poses.json (InputError naming the file on a missing file or bad content)."""
+    """Read poses.json: InputError naming the file (and the pose) on a missing file or bad content, a pose
+    count outside 1-:data:`MAX_POSES`, a hold outside (0, :data:`MAX_HOLD_S`] s or a pose that is not a rigid
+    transform."""
     p = Path(path)
+    d = read_json_object(p)  # regular file, size limit, UTF-8, a JSON object
     try:
-        d = json.loads(read_input_text(p, "calibration"))  # regular file, size limit, UTF-8
-        for k, pose in enumerate(d["poses"]):
-            if np.asarray(pose["T_base_flange"], float).shape != (4, 4) or not math.isfinite(pose["hold_s"]):
-                raise ValueError(f"pose {k}: bad T_base_flange or hold_s")
-        np.asarray(d["T_flange_sensor_nominal"], float).reshape(4, 4)
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise InputError(f"not a calibration poses file: {exc}", path=p) from None
+        poses = d["poses"]
+        if not isinstance(poses, list) or not 1 <= len(poses) <= MAX_POSES:
+            raise ValueError(f"poses: a list of 1 to {MAX_POSES} poses")
+        for k, pose in enumerate(poses):
+            if not isinstance(pose, dict):
+                raise ValueError(f"pose {k}: not an object")
+            frames.check_transform(as_finite(pose["T_base_flange"], (4, 4), f"pose {k}: T_base_flange"),
+                                   f"pose {k}: T_base_flange")  # fmt: skip
+            hold = float(as_finite(pose["hold_s"], (), f"pose {k}: hold_s"))
+            if not (math.isfinite(hold) and 0.0 < hold <= MAX_HOLD_S):
+                raise ValueError(f"pose {k}: hold_s must be in (0, {MAX_HOLD_S:g}] s, got {hold}")
+        nominal = as_finite(d["T_flange_sensor_nominal"], (4, 4), "T_flange_sensor_nominal")
+        frames.check_transform(nominal, "T_flange_sensor_nominal")
+        cell = d.get("cell", {})
+        if not isinstance(cell, dict) or not all(isinstance(cell.get(k, ""), str) for k in ("name", "fingerprint")):
+            raise ValueError("cell: an object with text name and fingerprint")
+    except (ValueError, KeyError, TypeError, OverflowError) as exc:
+        why = f"no {exc} key" if isinstance(exc, KeyError) else str(exc)
+        raise InputError(f"not a calibration poses file: {why}", path=p) from None
     return d
