@@ -44,7 +44,9 @@ def as_finite(a: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
         raise ValueError(f"{name}: not numbers ({exc})") from None
     if complex_values:
         raise ValueError(f"{name}: complex values are not accepted")
-    if arr.ndim != len(shape) or any(want not in (-1, got) for want, got in zip(shape, arr.shape)):
+    if arr.ndim != len(shape) or any(
+        want not in (-1, got) for want, got in zip(shape, arr.shape, strict=True)
+    ):
         want_text = "(" + ", ".join("N" if d == -1 else str(d) for d in shape) + ")"
         raise ValueError(f"{name}: expected shape {want_text}, got {arr.shape}")
     if not np.isfinite(arr).all():

@@ -370,6 +370,10 @@ def _run_argv(p: Path) -> list[str]:
             str(p), "--out", str(p.parent / "run-out"), "--json", "--no-progress"]  # fmt: skip
 
 
+def _view_argv(p: Path) -> list[str]:
+    return ["view", "--cell", str(p), "--out", str(p.parent / "view.html"), "--json"]
+
+
 def _solve_argv(p: Path) -> list[str]:
     return ["calibrate", "tracker", "solve", "--recording", _fixture("calibration_run"), "--poses", str(p),
             "--out", str(p.parent / "tracker-cal.json"), "--json"]  # fmt: skip
@@ -394,8 +398,7 @@ CLI_TARGETS: dict[str, Target] = {
             "cli_upload", ".JBI", _seeds_jbi, _cli(lambda p: ["upload", str(p), "--to", "media:" + _card(p)])
         ),
         Target("cli_pivot", ".bin", _seeds_binary, _cli(lambda p: ["calibrate", "pivot", str(p), "--json"])),
-        Target("cli_view", ".toml", _seeds_cell,
-               _cli(lambda p: ["view", "--cell", str(p), "--out", str(p.parent / "view.html"), "--json"])),  # fmt: skip
+        Target("cli_view", ".toml", _seeds_cell, _cli(_view_argv)),
         Target("cli_run", ".toml", _seeds_cell_for_run, _cli(_run_argv)),
         Target("cli_tracker_solve", ".json", _seeds_cal_poses_planned, _cli(_solve_argv)),
     )

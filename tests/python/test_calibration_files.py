@@ -22,7 +22,9 @@ def _calibration(kind: str = "polynomial", size: int = 2) -> FieldCalibration:
     m.coef = fit_coefficients(m, m.basis(p), 1e-3 * rng.normal(size=(80, 6)), np.ones(80))
     T = np.eye(4)
     T[:3, 3] = (0.9, 0.1, 0.2)
-    return FieldCalibration(T, np.eye(4), m, 1e-4, 2e-4, {"name": "c", "fingerprint": "f"}, {}, np.eye(6) * 1e-8)
+    return FieldCalibration(
+        T, np.eye(4), m, 1e-4, 2e-4, {"name": "c", "fingerprint": "f"}, {}, np.eye(6) * 1e-8
+    )
 
 
 def _poses(n: int = 3) -> dict:
@@ -31,7 +33,11 @@ def _poses(n: int = 3) -> dict:
         T = np.eye(4)
         T[:3, 3] = (0.8, 0.1 * k, 0.5)
         poses.append({"index": k, "T_base_flange": T.tolist(), "hold_s": 2.0})
-    return {"cell": {"name": "c", "fingerprint": "f"}, "T_flange_sensor_nominal": np.eye(4).tolist(), "poses": poses}
+    return {
+        "cell": {"name": "c", "fingerprint": "f"},
+        "T_flange_sensor_nominal": np.eye(4).tolist(),
+        "poses": poses,
+    }
 
 
 @pytest.mark.parametrize(("kind", "size"), [("polynomial", 3), ("bspline", 2)])
@@ -42,7 +48,7 @@ def test_tracker_calibration_round_trips_and_corrects_the_same(tmp_path, kind, s
     back = FieldCalibration.load(path)
     p = np.array([[0.1, 0.0, 0.3], [0.4, -0.3, 0.5]])
     q = np.tile([1.0, 0.0, 0.0, 0.0], (2, 1))
-    for a, b in zip(cal.correct(p, q), back.correct(p, q)):
+    for a, b in zip(cal.correct(p, q), back.correct(p, q), strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
@@ -94,7 +100,9 @@ def test_a_tracker_calibration_value_out_of_range_is_one_input_error(tmp_path, e
 
 def test_an_integer_past_floats_range_is_an_input_error_not_an_overflow(tmp_path):
     path = tmp_path / "tracker-cal.json"
-    path.write_text(_edited(_calibration(), _set("sigma_translation_m", float("inf"))).replace("Infinity", "1" * 400))
+    path.write_text(
+        _edited(_calibration(), _set("sigma_translation_m", float("inf"))).replace("Infinity", "1" * 400)
+    )
     with pytest.raises(InputError, match="sigma_translation_m: not numbers"):
         FieldCalibration.load(path)
     text = json.dumps(_poses()).replace('"hold_s": 2.0', '"hold_s": ' + "9" * 400, 1)

@@ -170,7 +170,9 @@ class FieldModel:
             raise ValueError(f"model.kind: unknown field model kind {kind!r}")
         size, lo_size, hi_size = d["size"], *SIZE_RANGE[kind]
         if not isinstance(size, int) or isinstance(size, bool) or not lo_size <= size <= hi_size:
-            raise ValueError(f"model.size: a whole number from {lo_size} to {hi_size} for a {kind}, got {size!r}")
+            raise ValueError(
+                f"model.size: a whole number from {lo_size} to {hi_size} for a {kind}, got {size!r}"
+            )
         lam = float(d["regularisation"])
         if not (np.isfinite(lam) and lam >= 0.0):
             raise ValueError(f"model.regularisation: must be finite and >= 0, got {lam}")

@@ -243,7 +243,9 @@ def load_poses(path: str | Path) -> dict[str, Any]:
         nominal = as_finite(d["T_flange_sensor_nominal"], (4, 4), "T_flange_sensor_nominal")
         frames.check_transform(nominal, "T_flange_sensor_nominal")
         cell = d.get("cell", {})
-        if not isinstance(cell, dict) or not all(isinstance(cell.get(k, ""), str) for k in ("name", "fingerprint")):
+        if not isinstance(cell, dict) or not all(
+            isinstance(cell.get(k, ""), str) for k in ("name", "fingerprint")
+        ):
             raise ValueError("cell: an object with text name and fingerprint")
     except (ValueError, KeyError, TypeError, OverflowError) as exc:
         why = f"no {exc} key" if isinstance(exc, KeyError) else str(exc)
