@@ -33,10 +33,10 @@ def as_real(a: ArrayLike, name: str) -> Array:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def as_finite(a: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
+def as_finite(a: ArrayLike, shape: tuple[int, ...], name: str, bound: float = np.inf) -> Array:
     """``a`` as a float64 array of ``shape`` (``-1``: any length) with every value finite, for values read
-    from files (``()``: one number); ``ValueError`` naming ``name`` otherwise: a ragged list, text, ``None``
-    or an integer past float's range included."""
+    from files (``()``: one number), each within ``bound`` in magnitude; ``ValueError`` naming ``name``
+    otherwise: a ragged list, text, ``None`` or an integer past float's range included."""
     try:
         complex_values = np.iscomplexobj(a)
         arr = np.array(a, dtype=np.float64)  # not ascontiguousarray: that makes one number shape (1,)
@@ -51,4 +51,6 @@ def as_finite(a: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
         raise ValueError(f"{name}: expected shape {want_text}, got {arr.shape}")
     if not np.isfinite(arr).all():
         raise ValueError(f"{name}: not finite")
+    if arr.size and float(np.abs(arr).max()) > bound:
+        raise ValueError(f"{name}: {float(np.abs(arr).max()):.6g} is beyond the limit of {bound:g}")
     return arr

@@ -80,10 +80,15 @@ def _set(*path):
         (_set("model", "regularisation", -1.0), "model.regularisation"),
         (_set("model", "box_lo_m", [0.0, float("nan"), 0.0]), "model.box_lo_m"),
         (_set("model", "box_hi_m", [-1.0, -1.0, -1.0]), "model.box_hi_m"),
+        (_set("model", "box_hi_m", [1.0, 1.0, 1e308]), "model.box_hi_m: 1e.308 is beyond the limit"),
         (_set("model", "coefficients", [[0.0] * 6] * 4), "model.coefficients"),
         (_set("model", "column_mean", [1e400]), "model.column_mean"),  # json: inf
         (_set("T_base_source", [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 2, 0], [0, 0, 0, 1]]), "T_base_source"),
         (_set("T_flange_sensor", [[1, 2], [3, 4]]), "T_flange_sensor"),
+        (
+            _set("T_base_source", [[1, 0, 0, -1e308], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]),
+            "beyond the limit",
+        ),
         (_set("sigma_rotation_rad", float("inf")), "sigma_"),
         (_set("covariance", [[0.0] * 6] * 5), "covariance"),
         (_set("cell", ["not", "an", "object"]), "cell"),
@@ -127,6 +132,15 @@ def test_poses_round_trip(tmp_path):
         (lambda d: d["poses"][2].update(hold_s="long"), "pose 2: hold_s: not numbers"),
         (lambda d: d["poses"][0]["T_base_flange"][0].__setitem__(3, float("nan")), "pose 0: T_base_flange"),
         (lambda d: d["poses"][0]["T_base_flange"].__setitem__(3, [0, 0, 1, 1]), "pose 0: T_base_flange"),
+        # finite, but its squares are not: the solve's residuals would be (the campaign's find)
+        (
+            lambda d: d["poses"][1]["T_base_flange"][1].__setitem__(3, -1e308),
+            "pose 1: T_base_flange: .* limit",
+        ),
+        (
+            lambda d: d["T_flange_sensor_nominal"][2].__setitem__(3, 1e200),
+            "T_flange_sensor_nominal: .* limit",
+        ),
         (lambda d: d["poses"].__setitem__(1, [1, 2, 3]), "pose 1: not an object"),
         (lambda d: d.update(T_flange_sensor_nominal=[[0.0] * 4] * 4), "T_flange_sensor_nominal"),
         (lambda d: d.update(cell=[1]), "cell"),

@@ -37,6 +37,9 @@ CANDIDATES: tuple[tuple[str, int, float], ...] = tuple(
 #: time: 48 MB).
 SIZE_RANGE: dict[str, tuple[int, int]] = {"polynomial": (1, 6), "bspline": (1, 6)}
 
+#: The farthest a calibrated box may reach from the tracker source (m): far beyond any tracker's range.
+MAX_BOX_M = 100.0
+
 _PENALTIES: dict[tuple[str, int], Array] = {}
 
 
@@ -176,8 +179,8 @@ class FieldModel:
         lam = float(d["regularisation"])
         if not (np.isfinite(lam) and lam >= 0.0):
             raise ValueError(f"model.regularisation: must be finite and >= 0, got {lam}")
-        lo = as_finite(d["box_lo_m"], (3,), "model.box_lo_m")
-        hi = as_finite(d["box_hi_m"], (3,), "model.box_hi_m")
+        lo = as_finite(d["box_lo_m"], (3,), "model.box_lo_m", MAX_BOX_M)
+        hi = as_finite(d["box_hi_m"], (3,), "model.box_hi_m", MAX_BOX_M)
         if not (hi > lo).all():
             raise ValueError("model.box_hi_m: must exceed box_lo_m on every axis")
         m = cls(kind, size, lam, lo, hi)

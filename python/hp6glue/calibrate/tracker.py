@@ -40,6 +40,9 @@ Array = NDArray[np.float64]
 SIGMA_P = 0.0005  #: m, scale of a position residual in the robust loss
 ROT_SCALE = 0.3  #: m per rad: orientation residuals are weighed as position residuals of this lever
 MIN_POSES = 30
+#: The farthest a pose, mount or source may place anything from its frame's origin in the calibration's files
+#: (m): no robot cell is larger, and sums of squares of such values stay finite in the solve.
+MAX_DISTANCE_M = 100.0
 
 
 def cell_fingerprint(cell: Any) -> str:
@@ -141,8 +144,8 @@ class FieldCalibration:
         p = Path(path)
         d = read_json_object(p)
         try:
-            T_bs = as_finite(d["T_base_source"], (4, 4), "T_base_source")
-            T_fs = as_finite(d["T_flange_sensor"], (4, 4), "T_flange_sensor")
+            T_bs = as_finite(d["T_base_source"], (4, 4), "T_base_source", MAX_DISTANCE_M)
+            T_fs = as_finite(d["T_flange_sensor"], (4, 4), "T_flange_sensor", MAX_DISTANCE_M)
             frames.check_transform(T_bs, "T_base_source")
             frames.check_transform(T_fs, "T_flange_sensor")
             model = FieldModel.from_dict(d["model"])

@@ -26,6 +26,7 @@ from .._arrays import as_finite
 from ..errors import InputError, ValidationError
 from ..io import atomic_write
 from .calibration import read_json_object
+from .tracker import MAX_DISTANCE_M
 
 __all__ = ["calibration_mount", "calibration_tool_path", "move_time", "plan_tracker_calibration"]
 
@@ -235,12 +236,12 @@ def load_poses(path: str | Path) -> dict[str, Any]:
         for k, pose in enumerate(poses):
             if not isinstance(pose, dict):
                 raise ValueError(f"pose {k}: not an object")
-            frames.check_transform(as_finite(pose["T_base_flange"], (4, 4), f"pose {k}: T_base_flange"),
-                                   f"pose {k}: T_base_flange")  # fmt: skip
+            T = as_finite(pose["T_base_flange"], (4, 4), f"pose {k}: T_base_flange", MAX_DISTANCE_M)
+            frames.check_transform(T, f"pose {k}: T_base_flange")
             hold = float(as_finite(pose["hold_s"], (), f"pose {k}: hold_s"))
             if not (math.isfinite(hold) and 0.0 < hold <= MAX_HOLD_S):
                 raise ValueError(f"pose {k}: hold_s must be in (0, {MAX_HOLD_S:g}] s, got {hold}")
-        nominal = as_finite(d["T_flange_sensor_nominal"], (4, 4), "T_flange_sensor_nominal")
+        nominal = as_finite(d["T_flange_sensor_nominal"], (4, 4), "T_flange_sensor_nominal", MAX_DISTANCE_M)
         frames.check_transform(nominal, "T_flange_sensor_nominal")
         cell = d.get("cell", {})
         if not isinstance(cell, dict) or not all(
