@@ -83,6 +83,9 @@ def _set(*path):
         (_set("model", "box_hi_m", [1.0, 1.0, 1e308]), "model.box_hi_m: 1e.308 is beyond the limit"),
         (_set("model", "coefficients", [[0.0] * 6] * 4), "model.coefficients"),
         (_set("model", "column_mean", [1e400]), "model.column_mean"),  # json: inf
+        (_set("model", "box_hi_m", [0.5, 0.4, 0.1 + 1e-300]), "model.box_hi_m: must exceed"),
+        # finite, but evaluating it is not (inf - inf): the campaign's find
+        (lambda d: d["model"]["coefficients"][0].__setitem__(0, -1e308), "model.coefficients: .* limit"),
         (_set("T_base_source", [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 2, 0], [0, 0, 0, 1]]), "T_base_source"),
         (_set("T_flange_sensor", [[1, 2], [3, 4]]), "T_flange_sensor"),
         (

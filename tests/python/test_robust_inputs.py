@@ -69,6 +69,7 @@ def _argvs(x: str, good: dict[str, Path]) -> dict[str, list[str]]:
     """Every command and option that reads a file, with ``x`` in that place."""
     c, j = str(good["cell"]), str(good["job"])
     run = ["run", "--recording", c, "--cell", c, "--out", str(good["out"])]
+    solve = ["calibrate", "tracker", "solve", "--out", str(good["out"] / "tracker-cal.json")]
     return {
         "inspect": ["inspect", x],
         "job show": ["job", "show", x],
@@ -83,6 +84,19 @@ def _argvs(x: str, good: dict[str, Path]) -> dict[str, list[str]]:
         "view --cell": ["view", j, "--cell", x],
         "calibrate pivot": ["calibrate", "pivot", x],
         "calibrate register": ["calibrate", "register", x],
+        # tracker solve reads the cell, then poses.json, then the recording
+        "calibrate tracker solve --cell": [*solve, "--cell", x, "--poses", c, "--recording", c],
+        "calibrate tracker solve --poses": [*solve, "--cell", c, "--poses", x, "--recording", c],
+        "calibrate tracker plan --cell": [
+            "calibrate",
+            "tracker",
+            "plan",
+            "--cell",
+            x,
+            "--out",
+            str(good["out"]),
+        ],
+        "run --field-calibration": [*run, "--field-calibration", x],
         "upload": ["upload", x, "--to", "media:" + str(good["card"])],
     }
 

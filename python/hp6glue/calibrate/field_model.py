@@ -37,8 +37,13 @@ CANDIDATES: tuple[tuple[str, int, float], ...] = tuple(
 #: time: 48 MB).
 SIZE_RANGE: dict[str, tuple[int, int]] = {"polynomial": (1, 6), "bspline": (1, 6)}
 
-#: The farthest a calibrated box may reach from the tracker source (m): far beyond any tracker's range.
+#: The farthest a calibrated box may reach from the tracker source (m): far beyond any tracker's range; and
+#: the thinnest it may be per axis (m), as positions are scaled by its size.
 MAX_BOX_M = 100.0
+MIN_BOX_SPAN_M = 0.001
+#: The largest coefficient a model file may hold (m, rad per unit of a basis function, whose values lie in
+#: [-1, 1]): a fitted tracker correction is centimetres; this keeps every evaluation finite.
+MAX_COEFFICIENT = 1000.0
 
 _PENALTIES: dict[tuple[str, int], Array] = {}
 
@@ -181,13 +186,14 @@ class FieldModel:
             raise ValueError(f"model.regularisation: must be finite and >= 0, got {lam}")
         lo = as_finite(d["box_lo_m"], (3,), "model.box_lo_m", MAX_BOX_M)
         hi = as_finite(d["box_hi_m"], (3,), "model.box_hi_m", MAX_BOX_M)
-        if not (hi > lo).all():
-            raise ValueError("model.box_hi_m: must exceed box_lo_m on every axis")
+        if not (hi - lo >= MIN_BOX_SPAN_M).all():
+            raise ValueError(f"model.box_hi_m: must exceed box_lo_m by {MIN_BOX_SPAN_M:g} m on every axis")
         m = cls(kind, size, lam, lo, hi)
         if d.get("column_mean") is not None:
-            m.column_mean = as_finite(d["column_mean"], (m.n_basis,), "model.column_mean")
+            # the mean of basis values, which lie in [-1, 1]
+            m.column_mean = as_finite(d["column_mean"], (m.n_basis,), "model.column_mean", 1.0 + 1e-9)
         if d.get("coefficients") is not None:
-            m.coef = as_finite(d["coefficients"], (m.n_basis, 6), "model.coefficients")
+            m.coef = as_finite(d["coefficients"], (m.n_basis, 6), "model.coefficients", MAX_COEFFICIENT)
         return m
 
 
