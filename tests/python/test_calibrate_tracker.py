@@ -231,7 +231,7 @@ def test_cli_simulate_and_solve_and_refuse_in_one_line(planned, capsys, tmp_path
     code = main(["calibrate", "tracker", "solve", "--recording", str(rec), "--poses", str(tmp_path / "no.json"),
                  "--out", str(tmp_path / "x.json")])  # fmt: skip
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(err) == 1 and "not a calibration poses file" in err[0]
+    assert code == 2 and len(err) == 1 and "no.json: does not exist" in err[0]
 
 
 def test_a_world_demonstration_through_the_calibration_meets_the_bounds(planned, cell):

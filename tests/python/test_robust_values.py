@@ -180,6 +180,17 @@ def test_inform_numbers_out_of_range_are_input_errors_with_the_line(line):
     assert ei.value.line == 14 and "out of range" in str(ei.value)
 
 
+def test_names_labels_and_comments_that_look_like_huge_numbers_are_not_numbers():
+    from hp6glue.inform import parse_job
+
+    text = _job("'a comment: 1e400 and " + "9" * 30 + "\n*L9E999\nJUMP *L9E999\nCALL JOB:1E100")
+    job = parse_job(text.replace("//NAME T", "//NAME 0E100"))
+    assert job.name == "0E100"
+    assert [type(i).__name__ for i in job.instructions][-4:] == ["Comment", "Label", "Jump", "Call"]
+    with pytest.raises(InputError, match="out of range"):  # a number beside them still is one
+        parse_job(text.replace("CALL JOB:1E100", "CALL JOB:1E100\nMOVL C00000 V=1e400"))
+
+
 def test_job_show_json_is_valid_json(tmp_path, capsys):
     from hp6glue.cli import main
 

@@ -179,7 +179,13 @@ class _Lines:
 _LONG_NUMBER = re.compile(r"\d{19,}|(?<![A-Za-z0-9_.])\d+(?:\.\d*)?[eE][+-]?0*[1-9]\d{2,}(?![A-Za-z0-9_])")
 
 
+# Text that is a name or free text, never a number: the job's //NAME, a JOB:name, a *label, a 'comment. It
+# is blanked (same length, newlines kept) before the scan, so a job named 0E100 is not "a number".
+_NOT_NUMBERS = re.compile(r"(?m)^//NAME[ \t][^\r\n]*|JOB:[^\s,]+|(?<![\w.])\*[^\s,]+|'[^\r\n]*")
+
+
 def _check_number_sizes(text: str, path: str | None) -> None:
+    text = _NOT_NUMBERS.sub(lambda n: " " * len(n.group()), text)
     m = _LONG_NUMBER.search(text)
     if m is not None:
         line = text.count("\n", 0, m.start()) + 1
