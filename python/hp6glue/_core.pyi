@@ -1,5 +1,7 @@
 """Type stub of the C++ extension hp6glue._core (use the documented hp6glue modules instead)."""
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -174,7 +176,13 @@ class CollisionScene:
     def distance(self, frame_poses: ArrayLike, a: int = -1, b: int = -1) -> dict[str, NDArray]: ...
 
 class RobotScene:
-    def __init__(self, model: RobotModel, q_ref: list[float] = ...) -> None: ...
+    def __init__(
+        self,
+        model: RobotModel,
+        q_ref: list[float] = ...,
+        # mesh_loader(path, scale (3,)) -> (vertices (V, 3), triangles (T, 3)); None: assimp reads the meshes
+        mesh_loader: Callable[[str, _A], tuple[ArrayLike, ArrayLike]] | None = ...,
+    ) -> None: ...
     @property
     def scene(self) -> CollisionScene: ...
     @property

@@ -10,14 +10,14 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 __all__ = ["NOT_RUN", "STATUSES", "VERDICTS", "Check", "Status", "verdict"]
 
 Status = Literal["passed", "failed", "not run"]
 #: Every status a check can have.
 STATUSES: tuple[str, ...] = ("passed", "failed", "not run")
-NOT_RUN = "not run"
+NOT_RUN: Final = "not run"
 #: The verdicts of a set of checks, worst first.
 VERDICTS: tuple[str, ...] = ("UNSAFE", "NOT VALIDATED", "SAFE")
 

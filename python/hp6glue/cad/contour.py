@@ -56,7 +56,7 @@ class PieceSet:
         self._closed.append(False)
         self.where.append(where)
 
-    def add(self, xy: Array, bulges: Array, closed: bool, where: str) -> None:
+    def add(self, xy: Array, bulges: Array | None, closed: bool, where: str) -> None:
         """A polyline piece: ``xy`` (K, 2); ``bulges`` (K,) (the last one used only when closed)."""
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         b = np.zeros(xy.shape[0]) if bulges is None else np.asarray(bulges, dtype=np.float64).reshape(-1)
@@ -436,7 +436,9 @@ class _OffsetSegments:
         return verts, bulges
 
 
-def _seg_tangent(p: Array, centre: Array, theta: Array, is_arc: Array, u: Array, *, at_start: bool) -> Array:
+def _seg_tangent(
+    p: Array, centre: Array, theta: Array, is_arc: NDArray[np.bool_], u: Array, *, at_start: bool
+) -> Array:
     """Unit tangents (S, 2) of the segments at their start (or end) points ``p``."""
     rad = p - centre
     perp = np.stack((-rad[:, 1], rad[:, 0]), axis=1) * np.sign(theta)[:, None]

@@ -377,13 +377,18 @@ def _walk(entities, parent_layer: str | None, depth: int = 0, budget: list[int] 
             yield e, layer
 
 
+def _read_errors() -> tuple[type[BaseException], ...]:
+    """What reading a drawing file raises on a file that is no readable DXF: the OS's and ezdxf's errors."""
+    return (OSError, *_ezdxf_errors())
+
+
 def _recover(path: str, first_error: Exception):
     """The drawing read by ezdxf's recover mode, or InputError when it cannot be repaired."""
     from ezdxf import recover
 
     try:
         doc, auditor = recover.readfile(path)
-    except (OSError, *_ezdxf_errors()):  # ezdxf raises several types for files that are no DXF at all
+    except _read_errors():  # ezdxf raises several types for files that are no DXF at all
         raise InputError(f"not a readable DXF file ({first_error})", path=path) from None
     if auditor.has_errors:
         first = auditor.errors[0].message if auditor.errors else "unknown"
@@ -457,7 +462,7 @@ def _open_dxf(path: str) -> Any:
     except ezdxf.DXFStructureError as exc:
         # Some CAD exporters write slightly malformed files: let ezdxf's recover mode repair what it can.
         return _recover(path, exc)
-    except (OSError, *_ezdxf_errors()) as exc:
+    except _read_errors() as exc:
         if not isinstance(exc, OSError) and not raised_in(exc, "ezdxf"):
             raise
         raise InputError(f"not a DXF file ({type(exc).__name__}: {exc})", path=path) from None

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import combinations_with_replacement
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,7 +36,7 @@ def _exponents(degree: int) -> list[tuple[int, int, int]]:
     out = []
     for d in range(1, degree + 1):
         for combo in combinations_with_replacement(range(3), d):
-            out.append(tuple(combo.count(a) for a in range(3)))
+            out.append((combo.count(0), combo.count(1), combo.count(2)))
     return out
 
 
@@ -137,7 +137,7 @@ class FieldModel:
 
     def inside(self, p: Array, margin: float = 0.0) -> NDArray[np.bool_]:
         p = np.atleast_2d(p)
-        return ((p >= self.lo - margin) & (p <= self.hi + margin)).all(axis=1)
+        return np.all((p >= self.lo - margin) & (p <= self.hi + margin), axis=1)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -170,7 +170,7 @@ def fit_coefficients(model: FieldModel, B: Array, Y: Array, w: Array) -> Array:
     BW = B * w[:, None]
     G = B.T @ BW
     lam = model.regularisation * max(float(np.trace(G)) / max(G.shape[0], 1), 1e-12)
-    return np.linalg.solve(G + lam * model.penalty(), BW.T @ Y)
+    return cast(Array, np.linalg.solve(G + lam * model.penalty(), BW.T @ Y))  # float64 in, float64 out
 
 
 def _folds(n: int, k: int) -> list[NDArray[np.intp]]:

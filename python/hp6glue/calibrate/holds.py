@@ -189,6 +189,13 @@ class MatchCosts:
     skip_extra: float = 9.0
 
 
+def _hold_of(found: HoldPose) -> Hold:
+    """The still stretch of a found hold (``hold_means`` gives each its hold)."""
+    if found.hold is None:
+        raise ValueError(f"pose {found.pose}: a found hold without its still stretch")
+    return found.hold
+
+
 def match_holds(
     found: list[HoldPose],
     hold_s: Array,
@@ -228,7 +235,7 @@ def match_holds(
     pd, pa = _steps(plan_position, frames.matrix_to_quat(plan_rotation), kp)
     # the step between two poses: distance (nearly independent of the source pose, the mount and the field)
     # and rotation angle (independent of the source pose and the mount), found vs planned
-    dur = np.array([h.hold.duration for h in found])
+    dur = np.array([_hold_of(h).duration for h in found])
     c_dur = ((dur[:, None] - hold_s[None, :]) / (0.15 * hold_s[None, :] + 0.3)) ** 2  # (n, m)
     cost = np.full((n, m), _INF)
     back = np.full((n, m, 2), -1, dtype=np.int64)
@@ -318,9 +325,9 @@ def hold_poses(
             hp.problems.append(
                 f"taken while moving: the sensor drifted {hp.spread * 1e3:.2f} mm over the hold"
             )
-        elif f.hold.duration < 0.6 * hold_s[j]:
+        elif _hold_of(f).duration < 0.6 * hold_s[j]:
             hp.problems.append(
-                f"taken while moving: still for {f.hold.duration:.2f} s of its {hold_s[j]:.2f} s hold"
+                f"taken while moving: still for {_hold_of(f).duration:.2f} s of its {hold_s[j]:.2f} s hold"
             )
         out.append(hp)
     return out

@@ -363,6 +363,7 @@ def _held_out_report(
     m = FieldModel(model.kind, model.size, model.regularisation, lo, hi)
     x, _c, _r = _fit_frames(prob, m, wt, np.zeros(12))
     Y = prob.targets(x)[test]
+    assert m.coef is not None  # _fit_frames fitted it
     after = m.basis(prob.p_m[test]) @ m.coef - Y
     before = -Y
     k = int(np.argmax(np.linalg.norm(after[:, :3], axis=1)))
@@ -396,6 +397,7 @@ def _uncertainty(
     (base-frame rotation vector, translation), from the Gauss-Newton covariance scaled by the held-out
     residual (which includes the field model's misfit)."""
     B = model.raw_basis(prob.p_m)
+    assert model.column_mean is not None  # a fitted model
     Bc = B - model.column_mean
     sw = np.sqrt(w)[:, None]
     Q = Bc @ fit_coefficients(model, Bc, np.eye(len(w)), w) - np.eye(len(w))

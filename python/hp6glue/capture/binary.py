@@ -411,6 +411,7 @@ def _record_columns(rec: np.ndarray, offs: np.ndarray, trig_name: str | None) ->
     """One run's records as columns: station, err, pos, q, ms (NaN if none), frame (-1 if none), where,
     bad (broken end-of-record bytes), trig."""
     names = rec.dtype.names
+    assert names is not None  # a structured record dtype
     k = rec.shape[0]
     pos_name = "position" if "position" in names else "position_ext" if "position_ext" in names else None
     pos = rec[pos_name].astype(np.float64) if pos_name else np.full((k, 3), np.nan)

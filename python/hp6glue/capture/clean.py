@@ -145,7 +145,7 @@ def _readable(s: RawStream, report: _Report) -> tuple[NDArray[np.bool_], list[Is
     if np.isfinite(s.position).all() and np.isfinite(s.quaternion).all():  # the usual case, no copies
         finite, q = np.ones(s.position.shape[0], dtype=bool), s.quaternion
     else:
-        finite = np.isfinite(s.position).all(axis=1) & np.isfinite(s.quaternion).all(axis=1)
+        finite = np.all(np.isfinite(s.position), axis=1) & np.all(np.isfinite(s.quaternion), axis=1)
         q = np.where(finite[:, None], s.quaternion, 0.0)
     norm = row_norm(q)
     unit_q = finite & (np.abs(norm - 1.0) < 1e-2)
@@ -200,8 +200,10 @@ def _frame_origin(streams: list[RawStream], keep: list[NDArray[np.bool_]], basis
         if not k.any():
             continue
         if basis == "frame":
+            assert s.frame is not None  # the basis is chosen among the columns every stream has
             origins.append(float(s.frame[np.argmax(k)]))
         elif basis == "device_ms":
+            assert s.device_ms is not None
             origins.append(float(s.device_ms[np.argmax(k)]))
     return min(origins) if origins else 0.0
 

@@ -137,9 +137,9 @@ def detect_layout(header: list[str]) -> ColumnMap | None:
             if len({key(o) for o in ori}) == 4:
                 ori = sorted(ori, key=key)
         sc = SensorColumns(
-            position=tuple(pos),
-            quaternion=tuple(ori) if len(ori) == 4 else None,
-            euler=tuple(ori) if len(ori) == 3 else None,
+            position=(pos[0], pos[1], pos[2]),
+            quaternion=(ori[0], ori[1], ori[2], ori[3]) if len(ori) == 4 else None,
+            euler=(ori[0], ori[1], ori[2]) if len(ori) == 3 else None,
             dcm=tuple(ori) if len(ori) == 9 else None,
             error=next((header[i] for i, h in enumerate(low) if h in ("error", "err")), None),
         )
@@ -164,7 +164,9 @@ def detect_layout(header: list[str]) -> ColumnMap | None:
             h = [header[low.index(n)] for n in need]
             err = f"err{i}" if f"err{i}" in low else None
             sensors[i] = SensorColumns(
-                position=tuple(h[:3]), quaternion=tuple(h[3:]), error=header[low.index(err)] if err else None
+                position=(h[0], h[1], h[2]),
+                quaternion=(h[3], h[4], h[5], h[6]),
+                error=header[low.index(err)] if err else None,
             )
         time = next((header[i] for i, h in enumerate(low) if h == "time"), None)
         return ColumnMap(

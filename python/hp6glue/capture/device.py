@@ -265,7 +265,7 @@ def find_usb_device(backend: Any = None) -> Any:
     return dev
 
 
-def open_link(port: str | None, settings: DeviceSettings, *, usb_backend: Any = None):
+def open_link(port: str | None, settings: DeviceSettings, *, usb_backend: Any = None) -> SerialLink | UsbLink:
     """A :class:`SerialLink` on ``port`` when given, else a :class:`UsbLink` on the first tracker found."""
     if port:
         return SerialLink(port, settings.baud)
@@ -349,7 +349,8 @@ class RecordStream:
 # ------------------------------------------------------------------------------------------------ client
 def _find_records(data: bytes, command: int) -> list[tuple[int, int, bytes]]:
     """(station, error byte, payload) of every well-formed record with header command ``command``."""
-    out, i = [], 0
+    out: list[tuple[int, int, bytes]] = []
+    i = 0
     while True:
         j = min((k for k in (data.find(p, i) for p in PREAMBLES) if k >= 0), default=-1)
         if j < 0 or len(data) - j < 8:

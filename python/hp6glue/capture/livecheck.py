@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .binary import record_dtype
 from .raw import UNIT_SCALE
@@ -75,6 +75,7 @@ def decode_records(records: bytes, output_list, units: str) -> dict[str, NDArray
     """Columns of a batch of whole records: station, frame, ms, position (m), quaternion, distortion, trigger."""
     rec = np.frombuffer(records, dtype=record_dtype(output_list))
     names = rec.dtype.names
+    assert names is not None  # a structured record dtype
     pos_name = "position_ext" if "position_ext" in names else "position"
     out: dict[str, NDArray[Any]] = {
         "station": rec["station"].astype(np.int64),
@@ -188,7 +189,7 @@ class LiveChecks:
             self._set(out, kind, k, bool(cond[i]), float(t_s[i]), now, on_msg(i) if cond[i] else off_msg(i))
 
     def _flip(self, out, k, c, t_s, now) -> None:
-        h = self.s.hemisphere
+        h: ArrayLike | None = self.s.hemisphere
         if h is None:
             if k not in self._h0:
                 self._h0[k] = c["position"][0] / max(np.linalg.norm(c["position"][0]), 1e-9)

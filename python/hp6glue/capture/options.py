@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .csvfmt import ColumnMap
 
 __all__ = ["NOMINAL_RATES_HZ", "OUT_OF_MAP_CODES", "ReadOptions"]
 
@@ -56,7 +60,7 @@ class ReadOptions:
     strict: bool = False
     format: str | None = None
     output_list: tuple[int, ...] | None = None
-    column_map: object | None = None
+    column_map: ColumnMap | dict[str, Any] | None = None
     sensors: tuple[int, ...] | None = None
     device: str | None = None
     max_host_gap_s: float = 1.0

@@ -206,7 +206,7 @@ def orientation_to_quat(kind: str, values: NDArray[np.float64]) -> NDArray[np.fl
     from .. import frames
 
     n = values.shape[0]
-    ok = np.isfinite(values).all(axis=1)
+    ok: NDArray[np.bool_] = np.all(np.isfinite(values), axis=1)
     every = bool(ok.all())  # the usual case: no row to mask out, no copies
     if kind == "quaternion":
         q = values if every else np.where(ok[:, None], values, 0.0)

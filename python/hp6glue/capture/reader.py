@@ -78,7 +78,7 @@ def _from_header(header: dict[str, Any], opts: ReadOptions, path: str | None) ->
     """Reader options from an ``hp6glue record`` header: what the recorder set on the device, never a guess.
     An option contradicting the header is an error."""
     units = parse_units(header["units"], path=path, field="header units")
-    declared = {
+    declared: dict[str, Any] = {
         "output_list": tuple(int(c) for c in header["output_list"]),
         "rate_hz": float(header["rate_hz"]),
         "format": "binary",

@@ -172,7 +172,8 @@ class _Run:
         )
         self.stream = RecordStream(self.s.record_size, tuple(client.active), preamble=client.preamble)
         self.per_station: Counter[int] = Counter()
-        self.records, self.ending, self.error = 0, "running", None
+        self.records, self.ending = 0, "running"
+        self.error: str | None = None
         self.first, self.size, self.keep = stations[0], self.s.record_size, set(stations)
         self.t0 = self.last_data = self.last_take = clock()
         self.pend = bytearray()  # bytes read, not yet taken: the checks and the disk get ~20 batches a second

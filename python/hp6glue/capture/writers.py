@@ -127,8 +127,7 @@ def binary_bytes(
     rec["length"] = dt.itemsize - 8
     pos = tf.position[si, fi] / UNIT_SCALE[units]
     q = tf.quaternion[si, fi]
-    names = dt.names
-    for name in names:
+    for name in dt.names or ():
         if name in ("position", "position_ext"):
             rec[name] = _f32(pos)
         elif name == "quaternion":

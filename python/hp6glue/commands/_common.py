@@ -28,7 +28,9 @@ def controller_name(text: str) -> str:
     return name
 
 
-def add_controller_option(p: argparse.ArgumentParser, help: str, default: str | None = None, *aliases: str):
+def add_controller_option(
+    p: argparse.ArgumentParser | argparse._ArgumentGroup, help: str, default: str | None = None, *aliases: str
+) -> None:
     """``--controller NAME`` (any case), the one name of that option in every subcommand.
 
     ``aliases`` are older spellings still accepted (not shown in --help).

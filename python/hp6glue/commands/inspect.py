@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from ._common import print_json
 
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from ..capture import read_recording
 
     demos = read_recording(args.recording, **read_options(args))
-    facts = {
+    facts: dict[str, Any] = {
         "recording": str(args.recording),
         "format": demos[0].format,
         "device": demos[0].device,

@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
             duration = worker.frames / worker.rate_hz  # one whole demonstration
         if args.simulate == "serial":
             sim = devsim.PtyLiberty(unit, speed=speed)
-            link = device.SerialLink(sim.port, settings.baud)
+            link: device.SerialLink | device.UsbLink = device.SerialLink(sim.port, settings.baud)
         else:
             link = device.UsbLink(device.find_usb_device(devsim.FakeUsbBackend(unit, speed=speed)))
     try:
@@ -202,6 +202,7 @@ def live_scene(cell) -> dict:
         import trimesh
 
         m = trimesh.load(wp.mesh, force="mesh")
+        assert isinstance(m, trimesh.Trimesh)  # force="mesh" gives one mesh
         v = np.asarray(m.vertices, dtype=float) * wp.mesh_unit_m @ T_FW[:3, :3].T + T_FW[:3, 3]
         out["mesh"] = {
             "positions": np.round(v, 5).reshape(-1).tolist(),

@@ -239,12 +239,12 @@ def _io_rules(ins: Instruction, number: int, opts: WriteOptions) -> list[RuleVio
             )
     if isinstance(ins, (Timer, Pulse, Wait)):
         seconds = ins.seconds if isinstance(ins, (Timer, Pulse)) else ins.timeout
-        lo, hi = opts.time_range_s
-        if seconds is not None and not _in(round(seconds, 2), lo, hi):
+        t_lo, t_hi = opts.time_range_s
+        if seconds is not None and not _in(round(seconds, 2), t_lo, t_hi):
             out.append(
                 RuleViolation(
                     "time-range",
-                    f"instruction {number} ({type(ins).__name__.upper()}): T={seconds} s outside {lo}..{hi} s",
+                    f"instruction {number} ({type(ins).__name__.upper()}): T={seconds} s outside {t_lo}..{t_hi} s",
                 )
             )
     return out

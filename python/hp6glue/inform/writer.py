@@ -141,7 +141,9 @@ def _kept_blocks(job: Job, opts: WriteOptions, date: datetime) -> dict[str, tupl
 def _render(job: Job, profile: ControllerProfile, opts: WriteOptions) -> str:
     env = _environment(None if opts.template_dir is None else str(opts.template_dir))
     fmt = job.format if opts.keep_format else None
-    angle_decimals = next(d for d in (opts.angle_decimals, fmt and fmt.angle_decimals, 4) if d is not None)
+    angle_decimals = next(
+        d for d in (opts.angle_decimals, fmt.angle_decimals if fmt else None, 4) if d is not None
+    )
     p_digits = (fmt.p_digits if fmt is not None else None) or profile.p_digits
     date = _job_date(job, opts)
     # ///LVARS follows the control groups on real controllers; other extra lines (////FRAME) precede them
@@ -223,6 +225,7 @@ def write_program(job: Job, controller: str | ControllerProfile = "NX100", **opt
     from .build import split_job
 
     profile, opts = resolve_options(controller, options)
+    assert opts.max_points is not None  # resolve_options takes the profile's when none is given
     jobs = split_job(job, opts.max_points, controller=profile)
     texts = {}
     for part in jobs[1:] + jobs[:1]:  # parts first, main job last

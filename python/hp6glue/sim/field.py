@@ -210,7 +210,7 @@ def draw_field(
     zdir = (np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), np.cos(tilt))
     centre = V.mean(axis=0)
     scale = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) / 2 + 1e-3
-    base = dict(
+    base: dict[str, Any] = dict(
         z_shape=shape,
         z_amplitude=1.0,
         z_distance=d_far * rng.uniform(0.8, 1.3),
@@ -240,16 +240,22 @@ def draw_field(
     s = np.radians(rng.uniform(*rotation_rms_deg)) / max(float(np.sqrt((w**2).sum(1).mean())), 1e-12)
     f = TrackerField(
         **base,
-        rbf_centres=tuple(tuple(float(a) for a in c) for c in centres),
+        rbf_centres=tuple(_xyz(c) for c in centres),
         rbf_widths=tuple(float(a) for a in widths),
-        rbf_position=tuple(tuple(float(a) for a in r) for r in pos),
-        rbf_rotation=tuple(tuple(float(a) for a in r) for r in rot * s),
-        rotation_offset=tuple(float(a) for a in off * s),
-        rotation_gradient=tuple(tuple(float(a) for a in r) for r in grad * s),
+        rbf_position=tuple(_xyz(r) for r in pos),
+        rbf_rotation=tuple(_xyz(r) for r in rot * s),
+        rotation_offset=_xyz(off * s),
+        rotation_gradient=tuple(_xyz(r) for r in grad * s),
     )
     if shape == "polynomial":
         f = _with_z_floor(f, V)
     return f
+
+
+def _xyz(v: ArrayLike) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of floats (the field's tuple fields)."""
+    x, y, z = (float(a) for a in np.asarray(v, dtype=np.float64))
+    return x, y, z
 
 
 def _with_z_floor(f: TrackerField, V: Array) -> TrackerField:

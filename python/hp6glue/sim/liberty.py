@@ -249,7 +249,7 @@ class SimulatedLiberty:
         rec["station"] = np.asarray(w.stations, dtype=np.uint8)[None, :]
         rec["cmd"] = cmd
         rec["length"] = dt.itemsize - 8
-        for name in dt.names:
+        for name in dt.names or ():
             if name in ("position", "position_ext"):
                 rec[name] = np.swapaxes(pos, 0, 1).astype(np.float32)
             elif name == "quaternion":
@@ -400,7 +400,7 @@ class PtyLiberty:
 class _Desc:
     def __init__(self, **kw: Any):
         self.__dict__.update(kw)
-        self.extra_descriptors = []
+        self.extra_descriptors: list[int] = []  # pyusb: the descriptor bytes after the standard ones
 
 
 class FakeUsbBackend(IBackend):

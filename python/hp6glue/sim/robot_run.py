@@ -11,7 +11,8 @@ samples, a sensor out of range. The robot itself is modelled as exact (its own a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +68,7 @@ class CalibrationTruth:
     T_base_source: Array
     T_flange_sensor: Array
     field: TrackerField
-    hold_windows: list[tuple[float, float]] = field(default_factory=list)  #: per pose (start, end) s
+    hold_windows: list[tuple[float, float]] = dc_field(default_factory=list)  #: per pose (start, end) s
 
 
 def _job_sequence(job: Any, cell: Any, robot: Any) -> tuple[Array, list[tuple[str, float, int]]]:

@@ -71,7 +71,7 @@ class FtpTransport(Transport):
         ``use_rename``, ...).
     """
 
-    _errors = (OSError, EOFError, _Phase, *ftplib.all_errors)
+    _errors: tuple[type[BaseException], ...] = (OSError, EOFError, _Phase, *ftplib.all_errors)
 
     def __init__(
         self,
