@@ -32,13 +32,16 @@ import tempfile
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
 from .io import check_input_file, display_name, raised_in, read_input_bytes
+
+if TYPE_CHECKING:
+    import trimesh
 
 __all__ = [
     "ASSIMP_CPU_LIMIT",
@@ -149,7 +152,7 @@ def read_mesh(
 
 def read_trimesh(
     path: str | os.PathLike[str], scale: float | ArrayLike = 1.0, *, max_triangles: int = MAX_TRIANGLES
-) -> Any:
+) -> trimesh.Trimesh:
     """:func:`read_mesh` as a ``trimesh.Trimesh`` (for the viewer and the CAD stage), not processed."""
     import trimesh
 

@@ -84,11 +84,16 @@ class Progress:
 
 
 # ---------------------------------------------------------------------------------------------- validate, view
-def validate_job(*args: Any, **kwargs: Any) -> Outcome:
+def validate_job(
+    job_path: str | os.PathLike[str],
+    cell_path: str | os.PathLike[str] | None,
+    out_dir: Path | None = None,
+    progress: Progress | None = None,
+) -> Outcome:
     """:func:`hp6glue.validate.validate_job` (the validate stage lives in :mod:`hp6glue.validate`)."""
     from .validate import validate_job as _validate
 
-    return _validate(*args, **kwargs)
+    return _validate(job_path, cell_path, out_dir, progress)
 
 
 def place_job_positions(job: Any, cell: Any, robot: Any, notes: list[str] | None = None) -> tuple | None:

@@ -18,13 +18,20 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .checks import Check
 from .plan import checks as per_configuration
 from .plan.checks import margin_check
+
+if TYPE_CHECKING:
+    from .cell import Cell
+    from .inform import Job
+    from .outputs import Outcome
+    from .pipeline import Progress
+    from .robot import Robot
 
 __all__ = [
     "MOTION_CHECKS",
@@ -52,10 +59,11 @@ def _rule_check(rule: str, violations: list[Any], what: str) -> Check:
     )
 
 
-def job_fit_checks(job: Any, cell: Any) -> list[Check]:
+def job_fit_checks(job: Job, cell: Cell) -> list[Check]:
     """Does a parsed job fit this cell's controller? Its INFORM rules (:mod:`hp6glue.inform.rules`, with the
     cell's V= unit and limits), its control groups and whether hp6glue models every instruction."""
     from .inform import rules as inform_rules
+    from .inform.model import Verbatim
     from .inform.profiles import resolve_options
 
     ctl = cell.controller
@@ -91,7 +99,7 @@ def job_fit_checks(job: Any, cell: Any) -> list[Check]:
         )
     else:
         checks.append(Check.result("control groups", True, detail="the job moves RB1 only, the cell's HP6"))
-    verbatim = [ins.text for ins in job.instructions if getattr(ins, "op", "") == "verbatim"]
+    verbatim = [ins.text for ins in job.instructions if isinstance(ins, Verbatim)]  # op "verbatim"
     if verbatim:
         kinds = sorted({t.split()[0] for t in verbatim if t.split()})
         checks.append(
@@ -166,7 +174,7 @@ def _why_not_placed(p: Any, cell: Any, pulses: Any, robot_groups: bool, any_tool
     return None
 
 
-def place_job_positions(job: Any, cell: Any, robot: Any, any_tool: bool = False) -> PlacedPositions:
+def place_job_positions(job: Job, cell: Cell, robot: Robot, any_tool: bool = False) -> PlacedPositions:
     """Every robot position of the job (C and P tables, and the position variables it moves to) in the cell:
     RECTAN in ROBOT/BASE coordinates (the controller's ROBOT frame, URDF link ``base``) or in the cell's user
     frame, solved by IK with its RCONF; PULSE through the cell's pulse data, posed by FK.
@@ -216,7 +224,7 @@ def place_job_positions(job: Any, cell: Any, robot: Any, any_tool: bool = False)
     return out
 
 
-def robot_coordinates(cell: Any, T_base_tcp: np.ndarray) -> np.ndarray:
+def robot_coordinates(cell: Cell, T_base_tcp: np.ndarray) -> np.ndarray:
     """TCP poses in the robot base (m) -> RECTAN values in the controller's ROBOT coordinates (mm, deg),
     what the pendant shows for the current position in ROBOT coordinates. Shape (N, 6)."""
     from .inform import poses_to_rectan
@@ -237,7 +245,7 @@ def _not_placed_reason(placed: PlacedPositions) -> str:
     return f"{len(placed.unplaced)} position(s) could not be placed in this cell ({'; '.join(parts)})"
 
 
-def motion_checks(job: Any, cell: Any, robot: Any, placed: PlacedPositions) -> list[Check]:
+def motion_checks(job: Job, cell: Cell, robot: Robot, placed: PlacedPositions) -> list[Check]:
     """Reach, joint limits, singularity, joint speed and collision of the placed positions, and whether
     every position was placed. A check with no position to run on is "not run", with the reason."""
     checks: list[Check] = []
@@ -364,8 +372,8 @@ def validate_job(
     job_path: str | os.PathLike[str],
     cell_path: str | os.PathLike[str] | None,
     out_dir: Path | None = None,
-    progress: Any = None,
-) -> Any:
+    progress: Progress | None = None,
+) -> Outcome:
     """Parse an existing job (ours or anyone's), run every check against the cell, and report.
 
     Returns

@@ -336,6 +336,115 @@ def stale(violations: list[Violation], whitelist: dict[Violation, str]) -> list[
     return sorted(v for v in whitelist if v not in found)
 
 
+# ---- typed stage boundaries -------------------------------------------------------------------------
+# Every public function a stage module exports (its ``__all__``, followed through ``from .x import``; without
+# ``__all__`` the functions it defines) annotates every parameter and its return, and no annotation names
+# ``Any``: the stages pass their data classes. A parsed TOML/JSON document, ``dict[str, Any]`` or
+# ``Mapping[str, Any]`` (string keys, any JSON value), is the one use of ``Any`` allowed. ``base`` is left to
+# mypy's strict override in pyproject.toml (``io.atomic_write`` yields typeshed's ``IO[Any]``).
+BOUNDARY_EXEMPT_STAGES = ("base",)
+DOCUMENT_TYPES = ("dict", "Mapping")
+
+
+def _is_document(node: ast.expr) -> bool:
+    """``dict[str, Any]`` / ``Mapping[str, Any]`` (any module prefix)."""
+    if not isinstance(node, ast.Subscript) or not isinstance(node.slice, ast.Tuple):
+        return False
+    head = node.value.attr if isinstance(node.value, ast.Attribute) else getattr(node.value, "id", "")
+    key, value = (ast.unparse(e) for e in node.slice.elts) if len(node.slice.elts) == 2 else ("", "")
+    return head in DOCUMENT_TYPES and key == "str" and value in ("Any", "typing.Any")
+
+
+def _names_any(node: ast.expr | None) -> bool:
+    """Does an annotation name ``Any`` outside a document type? (String annotations are parsed.)"""
+    if node is None:
+        return False
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return _names_any(ast.parse(node.value, mode="eval").body)
+    if _is_document(node):
+        return False
+    if isinstance(node, ast.Name | ast.Attribute):
+        return (node.id if isinstance(node, ast.Name) else node.attr) == "Any"
+    return any(_names_any(c) for c in ast.iter_child_nodes(node) if isinstance(c, ast.expr))
+
+
+def signature_problems(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> list[str]:
+    """What a public boundary function leaves untyped or types ``Any``."""
+    a = fn.args
+    params = [*a.posonlyargs, *a.args, *a.kwonlyargs]
+    if params and params[0].arg in ("self", "cls"):
+        params = params[1:]
+    params += [*([a.vararg] if a.vararg else []), *([a.kwarg] if a.kwarg else [])]
+    out = []
+    for p in params:
+        star = "*" if p is a.vararg else "**" if p is a.kwarg else ""
+        if p.annotation is None:
+            out.append(f"{star}{p.arg} has no annotation")
+        elif _names_any(p.annotation):
+            out.append(f"{star}{p.arg}: {ast.unparse(p.annotation)}")
+    if fn.returns is None:
+        out.append("no return annotation")
+    elif _names_any(fn.returns):
+        out.append(f"-> {ast.unparse(fn.returns)}")
+    return out
+
+
+def _exported_functions(
+    module: str, trees: dict[str, tuple[ast.Module, bool]], seen: frozenset[str] = frozenset()
+) -> dict[str, tuple[str, ast.FunctionDef | ast.AsyncFunctionDef]]:
+    """Public name -> (defining module, def) of the functions ``module`` exports."""
+    tree, is_package = trees[module]
+    defs = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)}
+    exported: list[str] | None = None
+    for n in tree.body:
+        if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "__all__" for t in n.targets):
+            exported = [e.value for e in getattr(n.value, "elts", []) if isinstance(e, ast.Constant)]
+    if exported is None:
+        return {k: (module, v) for k, v in defs.items() if not k.startswith("_")}
+    out: dict[str, tuple[str, ast.FunctionDef | ast.AsyncFunctionDef]] = {}
+    for name in exported:
+        if name in defs:
+            out[name] = (module, defs[name])
+            continue
+        for n in tree.body:
+            if isinstance(n, ast.ImportFrom) and any((x.asname or x.name) == name for x in n.names):
+                orig = next(x.name for x in n.names if (x.asname or x.name) == name)
+                one = ast.ImportFrom(n.module, [ast.alias(orig)], n.level)
+                src = _resolve(module, is_package, one, set(trees))[0]
+                if src in trees and src not in seen:
+                    found = _exported_or_defined(src, orig, trees, seen | {module})
+                    if found is not None:
+                        out[name] = found
+    return out
+
+
+def _exported_or_defined(
+    module: str, name: str, trees: dict[str, tuple[ast.Module, bool]], seen: frozenset[str]
+) -> tuple[str, ast.FunctionDef | ast.AsyncFunctionDef] | None:
+    tree, _ = trees[module]
+    for n in tree.body:
+        if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.name == name:
+            return module, n
+    return _exported_functions(module, trees, seen).get(name)
+
+
+def boundary_problems(src: Path) -> list[str]:
+    """``module.name: problem`` for every exported function of a stage module that is not fully typed."""
+    mods = modules_in(src)
+    trees = {m: (ast.parse(p.read_text(encoding="utf-8")), p.name == "__init__.py") for m, p in mods.items()}
+    out = []
+    for st in STAGES:
+        if st.name in BOUNDARY_EXEMPT_STAGES:
+            continue
+        for rel in st.modules:
+            module = f"{PACKAGE}.{rel}"
+            if module not in trees:
+                continue
+            for name, (where, fn) in sorted(_exported_functions(module, trees).items()):
+                out += [f"{module}.{name} ({where}): {p}" for p in signature_problems(fn)]
+    return out
+
+
 # ---- the C++ core: one .cpp per header (cpp/CMakeLists.txt) ----------------------------------------
 
 # Header-only public headers, and the files of a header whose algorithm steps have their own file.

@@ -202,6 +202,48 @@ def test_stage_of(module: str, stage: str | None) -> None:
     assert (st.name if st else None) == stage
 
 
+# ---- typed stage boundaries -----------------------------------------------------------------------------
+
+
+def test_every_exported_stage_function_is_typed_without_any() -> None:
+    problems = A.boundary_problems(SRC)
+    assert not problems, "type these with the stages' data classes (no Any):\n" + "\n".join(problems)
+
+
+def test_boundary_check_finds_untyped_and_any_typed_exports(tmp_path: Path) -> None:
+    src = _package(
+        tmp_path,
+        {
+            "capture/__init__.py": """
+            from .reader import read_recording, typed
+            from .reader import parse as parse_file
+            __all__ = ["parse_file", "read_recording", "typed", "Demonstration"]
+            class Demonstration: ...
+            """,
+            "capture/reader.py": """
+            from typing import Any
+            import typing
+            def read_recording(path, **options: Any) -> "list[Any]":
+                return []
+            def parse(cell: typing.Any, table: dict[str, Any]) -> tuple[int, Any]:
+                return 0, None
+            def typed(doc: "Mapping[str, Any]", *xs: float, **options: object) -> dict[str, Any]:
+                return {}
+            """,
+            "cad.py": "def example(scale: float):\n    return scale\ndef _private(x):\n    return x\n",
+            "frames.py": "def untyped_base_function(x):\n    return x\n",  # base: mypy's strict override
+        },
+    )
+    assert A.boundary_problems(src) == [
+        "hp6glue.capture.parse_file (hp6glue.capture.reader): cell: typing.Any",
+        "hp6glue.capture.parse_file (hp6glue.capture.reader): -> tuple[int, Any]",
+        "hp6glue.capture.read_recording (hp6glue.capture.reader): path has no annotation",
+        "hp6glue.capture.read_recording (hp6glue.capture.reader): **options: Any",
+        "hp6glue.capture.read_recording (hp6glue.capture.reader): -> 'list[Any]'",
+        "hp6glue.cad.example (hp6glue.cad): no return annotation",
+    ]
+
+
 def test_cpp_sources_one_per_header() -> None:
     assert A.cpp_layout_problems(A.ROOT / "cpp") == []
 

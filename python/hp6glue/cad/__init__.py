@@ -10,12 +10,13 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import Unpack
 
 from .beadpath import BeadPath
 from .chain import Gap, chain_pieces
 from .contour import Contour
 from .project import GlassMesh, ProjectionMiss
-from .read import contours_from_dxf, project_contour, read_bead_path
+from .read import BeadOptions, contours_from_dxf, project_contour, read_bead_path
 
 __all__ = [
     "BeadPath",
@@ -32,7 +33,7 @@ __all__ = [
 ]
 
 
-def example_bead(**options) -> BeadPath:
+def example_bead(**options: Unpack[BeadOptions]) -> BeadPath:
     """The bundled example window's bead (layer BEAD, starting at its marker), projected onto its glass.
 
     ``options`` are those of :func:`read_bead_path` (e.g. ``chord_tol``, ``direction``).

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Sequence
+from typing import Literal, TypedDict, Unpack
 
 import numpy as np
 import trimesh
@@ -336,11 +337,31 @@ def _refine_chords(
     return g, pts, nrm
 
 
+class BeadOptions(TypedDict, total=False):
+    """The keyword options of :func:`read_bead_path` (its docstring says what each means)."""
+
+    units: str | float
+    mesh_units: str | float
+    T_work_mesh: ArrayLike
+    gap_tol: float
+    require_closed: bool
+    edge_offset: float
+    offset_along: Literal["surface", "plane"]
+    direction: Literal["ccw", "cw", "file"]
+    start: str | Sequence[float]
+    start_layer: str
+    marker_max_distance: float
+    chord_tol: float
+    max_step: float
+    project_direction: ArrayLike
+    crease_angle_deg: float
+
+
 def read_bead_path(
     dxf: str | os.PathLike[str] | None = None,
     mesh: str | os.PathLike[str] | GlassMesh | trimesh.Trimesh | None = None,
     layer: str | list[str] = "BEAD",
-    **options,
+    **options: Unpack[BeadOptions],
 ) -> list[BeadPath]:
     """Bead paths in the work frame W from a DXF layer projected onto the glass mesh, or from the mesh alone.
 
@@ -417,7 +438,7 @@ _OPTIONS = {
 }  # fmt: skip
 
 
-def _check_options(options: dict) -> tuple[float, Array]:
+def _check_options(options: BeadOptions) -> tuple[float, Array]:
     """Refuse an unknown option; the chord tolerance (m) and the unit projection direction."""
     unknown = sorted(set(options) - _OPTIONS)
     if unknown:
@@ -434,7 +455,11 @@ def _check_options(options: dict) -> tuple[float, Array]:
 
 
 def _dxf_contours(
-    dxf: str | os.PathLike[str], layer: str | list[str], chord_tol: float, direction: Array, options: dict
+    dxf: str | os.PathLike[str],
+    layer: str | list[str],
+    chord_tol: float,
+    direction: Array,
+    options: BeadOptions,
 ) -> tuple[list[Contour], dict]:
     """:func:`contours_from_dxf` with read_bead_path's options (and their defaults)."""
     return contours_from_dxf(
@@ -454,7 +479,7 @@ def _dxf_contours(
 
 
 def _glass(
-    mesh: str | os.PathLike[str] | GlassMesh | trimesh.Trimesh | None, options: dict
+    mesh: str | os.PathLike[str] | GlassMesh | trimesh.Trimesh | None, options: BeadOptions
 ) -> GlassMesh | None:
     """The glass as a GlassMesh (read from a file in ``mesh_units``, placed by ``T_work_mesh``), or None."""
     if mesh is None or isinstance(mesh, GlassMesh):
@@ -467,7 +492,7 @@ def _glass(
 
 
 def _bead_from_mesh_only(
-    glass: GlassMesh | None, direction: Array, chord_tol: float, options: dict
+    glass: GlassMesh | None, direction: Array, chord_tol: float, options: BeadOptions
 ) -> list[BeadPath]:
     """Without a DXF: the bead ``edge_offset`` inside the mesh's outer top edge."""
     if glass is None:
@@ -488,7 +513,7 @@ def _bead_from_mesh_only(
     )
 
 
-def _surface_offset(options: dict, glass: GlassMesh | None, meta: dict) -> float | None:
+def _surface_offset(options: BeadOptions, glass: GlassMesh | None, meta: dict) -> float | None:
     """The edge offset to measure along the glass surface (``offset_along="surface"`` with a mesh), else
     None; records in ``meta`` how the offset was measured."""
     along = options.get("offset_along", "surface")

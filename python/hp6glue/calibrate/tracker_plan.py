@@ -16,13 +16,18 @@ import dataclasses
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError, ValidationError
 from ..io import atomic_write, read_input_text
+
+if TYPE_CHECKING:
+    from ..cell import Cell
+    from ..plan import RobotProgram
+    from ..skill import ToolPath
 
 __all__ = ["calibration_mount", "calibration_tool_path", "move_time", "plan_tracker_calibration"]
 
@@ -32,7 +37,7 @@ Array = NDArray[np.float64]
 MOVE_OVERHEAD_S = 0.4
 
 
-def calibration_mount(cell: Any) -> Array:
+def calibration_mount(cell: Cell) -> Array:
     """Nominal ``T_flange_sensor`` of the calibration run (see the module docstring)."""
     T = getattr(cell.tracker, "T_flange_sensor", None)
     if T is not None:
@@ -75,7 +80,7 @@ def _poses_work(beads: list[Any], n: int, seed: int, tilt: Array | None = None) 
     return out
 
 
-def calibration_tool_path(T_work_tcp: Array, approach_speed: float) -> Any:
+def calibration_tool_path(T_work_tcp: Array, approach_speed: float) -> ToolPath:
     """A :class:`~hp6glue.skill.ToolPath` of joint moves (kind ``approach``: MOVJ) through the poses."""
     from ..skill import Registration, ToolPath
 
@@ -97,15 +102,24 @@ def move_time(q: Array, velocity: Array, vj_pct: float) -> Array:
     return np.concatenate([[0.0], t])
 
 
+class TrackerCalibrationPlan(TypedDict):
+    """What :func:`plan_tracker_calibration` wrote and planned."""
+
+    job: Path  #: CALIB.JBI (the main job)
+    poses: Path  #: poses.json
+    program: RobotProgram
+    duration_s: float  #: estimated robot time
+
+
 def plan_tracker_calibration(
-    cell: Any,
+    cell: Cell,
     out_dir: str | Path,
     *,
     n_poses: int = 120,
     hold_s: float = 2.0,
     seed: int = 0,
     name: str = "CALIB",
-) -> dict[str, Any]:
+) -> TrackerCalibrationPlan:
     """Plan, check and write CALIB.JBI and poses.json into ``out_dir``.
 
     Returns

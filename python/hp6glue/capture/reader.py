@@ -131,7 +131,7 @@ def _decode_recording(data: bytes, opts: ReadOptions, path: str | None) -> tuple
     return raw, opts
 
 
-def read_bytes(data: bytes, *, name: str | None = None, **options: Any) -> list[Demonstration]:
+def read_bytes(data: bytes, *, name: str | None = None, **options: object) -> list[Demonstration]:
     """Like :func:`read_recording` for content already in memory (``name`` is used in messages)."""
     opts = _options(options)
     raw, opts = _decode_recording(data, opts, name)
@@ -140,7 +140,7 @@ def read_bytes(data: bytes, *, name: str | None = None, **options: Any) -> list[
     return clean_file(raw, opts)
 
 
-def read_recording(path: str | os.PathLike[str], **options: Any) -> list[Demonstration]:
+def read_recording(path: str | os.PathLike[str], **options: object) -> list[Demonstration]:
     """Read a LIBERTY recording (binary, ASCII or CSV) into one Demonstration per sensor.
 
     Parameters

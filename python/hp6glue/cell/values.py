@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .. import frames
 from ..errors import InputError
@@ -225,7 +225,7 @@ def read_settings(ctx: Context, section: str, t: Mapping[str, Any], cls: type) -
     return out
 
 
-def pose_matrix(xyz_m: Any, rpy_rad: Any) -> Array:
+def pose_matrix(xyz_m: ArrayLike, rpy_rad: ArrayLike) -> Array:
     """4x4 transform from a translation (m) and Motoman fixed-axis angles ``[rx, ry, rz]`` (rad).
 
     ``R = Rz(rz) @ Ry(ry) @ Rx(rx)`` (:func:`hp6glue.frames.motoman_pose`).

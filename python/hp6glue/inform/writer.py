@@ -184,7 +184,7 @@ def _ascii_violations(text: str) -> list[RuleViolation]:
     return out
 
 
-def write_job(job: Job, controller: str | ControllerProfile = "NX100", **options) -> str:
+def write_job(job: Job, controller: str | ControllerProfile = "NX100", **options: object) -> str:
     """Check ``job`` against the controller's rules and render it as INFORM text.
 
     Parameters
@@ -214,7 +214,9 @@ def write_job(job: Job, controller: str | ControllerProfile = "NX100", **options
     return text
 
 
-def write_program(job: Job, controller: str | ControllerProfile = "NX100", **options) -> dict[str, str]:
+def write_program(
+    job: Job, controller: str | ControllerProfile = "NX100", **options: object
+) -> dict[str, str]:
     """Render ``job``, split into parts called from a main job if it has more than ``max_points`` positions.
 
     Returns
@@ -234,7 +236,7 @@ def write_program(job: Job, controller: str | ControllerProfile = "NX100", **opt
 
 
 def save_job(
-    job: Job, path: str | os.PathLike[str], controller: str | ControllerProfile = "NX100", **options
+    job: Job, path: str | os.PathLike[str], controller: str | ControllerProfile = "NX100", **options: object
 ) -> list[Path]:
     """Write ``job`` to ``path`` (a ``.JBI`` file or a folder) atomically, with its parts if it is split.
 

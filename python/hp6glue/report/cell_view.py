@@ -147,8 +147,7 @@ def tool_mesh(cell: Cell) -> SceneMesh | None:
 
     gun = Tool.glue_gun()
     parts = [read_trimesh(p, gun.scale) for p in (gun.body_mesh, gun.nozzle_mesh)]
-    m = trimesh.util.concatenate(parts)
-    return _trimesh_to_scene("glue gun", m, TOOL_COLOR, 1.0, gun.T_flange_tool)
+    return _trimesh_to_scene("glue gun", trimesh.util.concatenate(parts), TOOL_COLOR, 1.0, gun.T_flange_tool)
 
 
 def cell_scene(

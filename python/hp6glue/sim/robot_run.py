@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +22,9 @@ from numpy.typing import NDArray
 from .. import frames
 from ..capture.writers import TrackerFrames
 from .field import TrackerField
+
+if TYPE_CHECKING:
+    from ..cell import Cell
 
 __all__ = ["CalibrationTruth", "Faults", "simulate_calibration_run", "zero_mean_source"]
 
@@ -131,7 +134,7 @@ def _sample_q(t: Array, kt: Array, kq: Array) -> Array:
 
 def simulate_calibration_run(
     job_path: str | Path,
-    cell: Any,
+    cell: Cell,
     *,
     T_base_source: Array,
     T_flange_sensor: Array,

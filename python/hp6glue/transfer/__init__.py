@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TypedDict, Unpack
 from urllib.parse import unquote, urlsplit
 
 from ..errors import InputError
+from ..inform.profiles import ControllerProfile
 from .base import RetryPolicy, TransferResult, Transport
 from .credentials import PASSWORD_ENV, Secret, read_password
 from .ftp import FtpTransport
@@ -41,13 +43,26 @@ __all__ = [
 ]
 
 
+class TransportOptions(TypedDict, total=False):
+    """The keyword options :func:`open_transport` passes on: every transport's, then FTP's only."""
+
+    profile: str | ControllerProfile
+    backup_dir: str | os.PathLike[str]
+    retry: RetryPolicy | None
+    use_rename: bool
+    temp_suffix: str
+    passive: bool
+    timeout_s: float
+    blocksize: int
+
+
 def open_transport(
     target: str,
     *,
     user: str | None = None,
     password: Secret | None = None,
     password_file: str | os.PathLike[str] | None = None,
-    **kwargs,
+    **kwargs: Unpack[TransportOptions],
 ) -> Transport:
     """A transport for ``target``: ``ftp://host[:port][/DIR]`` or ``media:/mount/point[/folder]``.
 
@@ -76,8 +91,8 @@ def open_transport(
             folder = folder[2:]
         if not folder:
             raise InputError("media: needs a folder, e.g. media:/media/cf", field="target")
-        for key in ("timeout_s", "passive"):
-            kwargs.pop(key, None)
+        kwargs.pop("timeout_s", None)  # FTP's own options
+        kwargs.pop("passive", None)
         return MediaTransport(Path(folder), **kwargs)
     if target.lower().startswith("ftp://"):
         parts = urlsplit(target)
