@@ -15,6 +15,8 @@ option(HP6GLUE_BUILD_PYTHON "Build the pybind11 extension hp6glue._core" OFF)
 option(HP6GLUE_BUILD_TESTS "Build the C++ unit tests and the consumer test" ${PROJECT_IS_TOP_LEVEL})
 option(HP6GLUE_INSTALL_DEV "Install headers, library and CMake package files" ON)
 option(BUILD_SHARED_LIBS "Build hp6glue::core as a shared library" ON)
+# Line coverage of cpp/src (gcov): only the ctest tree of tools/dev.sh test turns it on, never the wheel.
+option(HP6GLUE_COVERAGE "Build hp6glue::core with --coverage (gcov line counts of cpp/src)" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

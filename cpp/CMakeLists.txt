@@ -31,6 +31,15 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   # No fused multiply-add contraction: the SIMD IK lanes must round exactly as the scalar path does.
   target_compile_options(hp6glue_core PRIVATE -ffp-contract=off)
 endif()
+if(HP6GLUE_COVERAGE)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    message(FATAL_ERROR "HP6GLUE_COVERAGE: gcov line coverage needs GCC (found ${CMAKE_CXX_COMPILER_ID})")
+  endif()
+  # The library's own flags (Release) stay, so the ctest run takes about as long. Programs linked against
+  # it in the build tree (the C++ tests; a static core) get libgcov through the link option.
+  target_compile_options(hp6glue_core PRIVATE --coverage)
+  target_link_options(hp6glue_core PUBLIC $<BUILD_INTERFACE:--coverage>)
+endif()
 
 if(HP6GLUE_INSTALL_DEV)
   include(GNUInstallDirs)

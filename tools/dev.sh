@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # hp6glue set-up, main job and tests on a Debian 12 or 13 machine.
 #   tools/dev.sh demo [ARGS]   set up, then run the main job on the bundled example (hp6glue demo)
-#   tools/dev.sh test          set up, then run every test: ctest (C++ + consumer) and pytest (installed package)
+#   tools/dev.sh test          set up, then run every test: ctest (C++ + consumer) and pytest (installed package),
+#                              with line coverage: cpp/src from ctest (gcovr), python/hp6glue from pytest
+#                              (pytest-cov; the whole suite fails under 90 %); build/coverage{,-cpp}.xml
 #   tools/dev.sh test-portable the same with numpy's SIMD kernels limited in pytest and not in its subprocesses
 #   tools/dev.sh wheel         build the wheel, repair it with auditwheel (manylinux, libraries bundled with
 #                              their licences) and the sdist, into dist/
@@ -9,7 +11,6 @@
 #                              the dependency tree (tools/check_wheel.py)
 #   tools/dev.sh setup         only the set-up: Debian packages, virtual environment, build and install
 #   tools/dev.sh lint          ruff, clang-format and mypy (type) checks
-#   tools/dev.sh coverage      set up, then pytest with line coverage of python/hp6glue (term + coverage.xml)
 #   tools/dev.sh bench [NAME]  run the benchmarks in benchmarks/ and print their figures
 #   tools/dev.sh sanitize      build the C++ tests under AddressSanitizer + UBSan and run them (must be clean)
 # The set-up is idempotent: it installs only missing Debian packages, creates the environment once, and
@@ -21,6 +22,8 @@ VENV=${HP6GLUE_VENV:-$ROOT/.venv}
 BUILD=${HP6GLUE_BUILD:-$ROOT/build}
 PYTHON=${PYTHON:-python3}
 JOBS=${HP6GLUE_JOBS:-$(nproc 2>/dev/null || echo 2)}
+# Line coverage the whole pytest run must reach (percent of python/hp6glue's statements).
+COV_MIN=${HP6GLUE_COV_MIN:-90}
 
 # Debian packages (same names on Debian 12 and 13; their versions differ, the CMake code handles both).
 APT_PACKAGES=(g++ pkg-config libeigen3-dev liborocos-kdl-dev liburdfdom-dev libfcl-dev libassimp-dev
@@ -90,16 +93,40 @@ package_setup() {
 
 cpp_build() {
   local cmake="$VENV/bin/cmake"
-  if [ ! -f "$BUILD/cpp/CMakeCache.txt" ]; then
+  # The ctest tree is built with gcov counters (HP6GLUE_COVERAGE); a tree configured before that is
+  # reconfigured once. The wheel's build (build/wheel) never has them.
+  if ! grep -q '^HP6GLUE_COVERAGE:BOOL=ON$' "$BUILD/cpp/CMakeCache.txt" 2>/dev/null; then
     "$cmake" -S "$ROOT" -B "$BUILD/cpp" -G Ninja -DCMAKE_BUILD_TYPE=Release -DHP6GLUE_BUILD_TESTS=ON \
-      -DCMAKE_MAKE_PROGRAM="$VENV/bin/ninja" >/dev/null
+      -DHP6GLUE_COVERAGE=ON -DCMAKE_MAKE_PROGRAM="$VENV/bin/ninja" >/dev/null
   fi
   "$cmake" --build "$BUILD/cpp" -j "$JOBS"
 }
 
 run_ctest() {
   log "ctest"
+  find "$BUILD/cpp" -name '*.gcda' -delete # counters of this run only
   (cd "$BUILD/cpp" && "$VENV/bin/ctest" --output-on-failure --no-tests=error -j "$JOBS")
+  log "C++ line coverage of cpp/src from the ctest run (gcovr; lines not run: build/coverage-cpp.{txt,xml})"
+  "$VENV/bin/gcovr" --root "$ROOT" --filter "$ROOT/cpp/src/" --object-directory "$BUILD/cpp" -j "$JOBS" \
+    --sort uncovered-percent --txt "$BUILD/coverage-cpp.txt" --cobertura "$BUILD/coverage-cpp.xml" \
+    --print-summary "$BUILD/cpp"
+  # per file, least covered first, without the long "Missing" column
+  awk '$1 == "File" || (NF >= 4 && $4 ~ /%$/) { printf "%-44s %7s %7s %6s\n", $1, $2, $3, $4; next }
+       /^-+$/ { print substr($0, 1, 67); next } { print }' "$BUILD/coverage-cpp.txt"
+}
+
+# pytest's line-coverage options (pytest-cov, settings in [tool.coverage] of pyproject.toml; subprocesses of
+# the CLI tests included): modules not fully covered and the total in the terminal, build/coverage.xml, and
+# the COV_MIN threshold when the whole suite runs (no test path, -k or -m value among the arguments).
+# --no-cov turns it off.
+pytest_cov_args() {
+  local a whole=1
+  for a in "$@"; do
+    case "$a" in -*) ;; *) whole=0 ;; esac
+  done
+  printf '%s\n' --cov=hp6glue --cov-report=term:skip-covered --cov-report="xml:$BUILD/coverage.xml"
+  [ "$whole" = 1 ] && printf '%s\n' --cov-fail-under="$COV_MIN"
+  return 0
 }
 
 # numpy's dispatched SIMD levels that this CPU has (those NPY_DISABLE_CPU_FEATURES may switch off; numpy
@@ -120,8 +147,10 @@ pytest_simd_split() {
   features=$(simd_features)
   log "pytest with NPY_DISABLE_CPU_FEATURES='$features' (subprocesses: every SIMD level)"
   cd "$ROOT"
+  local cov
+  mapfile -t cov < <(pytest_cov_args "$@")
   NPY_DISABLE_CPU_FEATURES="$features" HP6GLUE_SIMD_DISABLED="$features" HP6GLUE_SIMD_SPLIT=1 \
-    "$VENV/bin/python" -m pytest "$@"
+    "$VENV/bin/python" -m pytest "${cov[@]}" "$@"
 }
 
 # The wheel (same build folder as the installed package, so it is incremental), repaired by auditwheel for the
@@ -168,7 +197,8 @@ case "$cmd" in
     run_ctest
     log "pytest (against the installed package)"
     cd "$ROOT"
-    "$VENV/bin/python" -m pytest "$@"
+    mapfile -t cov < <(pytest_cov_args "$@")
+    "$VENV/bin/python" -m pytest "${cov[@]}" "$@"
     ;;
   test-portable)
     setup
@@ -186,7 +216,8 @@ case "$cmd" in
     ;;
   lint)
     venv_setup
-    "$VENV/bin/python" -m pip install -q ruff clang-format "mypy>=1.8"
+    # mypy pinned: a new release checks more (2.5 refused `except (A, *tuple)`), which must not fail CI unasked
+    "$VENV/bin/python" -m pip install -q ruff clang-format "mypy==2.5.0"
     "$VENV/bin/ruff" check "$ROOT/python" "$ROOT/tests" "$ROOT/benchmarks" "$ROOT/examples"
     "$VENV/bin/ruff" format --check "$ROOT/python" "$ROOT/tests" "$ROOT/benchmarks" "$ROOT/examples"
     find "$ROOT/cpp" "$ROOT/tests/cpp" "$ROOT/examples" -name '*.[ch]pp' -print0 |
@@ -194,16 +225,6 @@ case "$cmd" in
     # typecheck: the package's sources with the settings of [tool.mypy] in pyproject.toml
     log "typecheck (mypy)"
     (cd "$ROOT" && "$VENV/bin/mypy")
-    ;;
-  coverage)
-    # Line coverage of the installed package, reported against python/hp6glue ([tool.coverage] in
-    # pyproject.toml); the uncovered stage code is listed in docs/DEVELOPING.md.
-    setup
-    "$VENV/bin/python" -m pip install -q "pytest-cov>=5"
-    cd "$ROOT"
-    mkdir -p build
-    "$VENV/bin/python" -m pytest --cov=hp6glue --cov-report=term-missing:skip-covered \
-      --cov-report=xml:build/coverage.xml "$@"
     ;;
   sanitize)
     # The C++ unit tests under ASan + UBSan in their own build folder: any memory error, leak or undefined
@@ -230,7 +251,7 @@ case "$cmd" in
     done
     ;;
   *)
-    sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'
+    sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'
     [ -z "$cmd" ] || exit 2
     ;;
 esac
