@@ -27,6 +27,7 @@ from .outputs import Outcome, require_file, save_registration, write_outputs, wr
 from .report import ReportData
 from .report.cell_view import cell_scene, robot_scene
 from .report.compose import build_report, demonstration_angles, field_plots, now, validation_plots_and_scene
+from .validate import validate_job  # the validate stage lives in hp6glue.validate; re-exported for callers
 
 if TYPE_CHECKING:
     from .capture import Demonstration
@@ -84,18 +85,6 @@ class Progress:
 
 
 # ---------------------------------------------------------------------------------------------- validate, view
-def validate_job(
-    job_path: str | os.PathLike[str],
-    cell_path: str | os.PathLike[str] | None,
-    out_dir: Path | None = None,
-    progress: Progress | None = None,
-) -> Outcome:
-    """:func:`hp6glue.validate.validate_job` (the validate stage lives in :mod:`hp6glue.validate`)."""
-    from .validate import validate_job as _validate
-
-    return _validate(job_path, cell_path, out_dir, progress)
-
-
 def place_job_positions(job: Any, cell: Any, robot: Any, notes: list[str] | None = None) -> tuple | None:
     """The job's robot positions solved in the cell as ``(q (K, 6), found (K,), labels, T_base_tcp (K, 4, 4))``,
     None when none can be placed (:func:`hp6glue.validate.place_job_positions`, for callers of this form);
