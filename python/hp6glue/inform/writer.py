@@ -141,7 +141,9 @@ def _kept_blocks(job: Job, opts: WriteOptions, date: datetime) -> dict[str, tupl
 def _render(job: Job, profile: ControllerProfile, opts: WriteOptions) -> str:
     env = _environment(None if opts.template_dir is None else str(opts.template_dir))
     fmt = job.format if opts.keep_format else None
-    angle_decimals = next(d for d in (opts.angle_decimals, fmt and fmt.angle_decimals, 4) if d is not None)
+    angle_decimals = next(
+        d for d in (opts.angle_decimals, fmt.angle_decimals if fmt else None, 4) if d is not None
+    )
     p_digits = (fmt.p_digits if fmt is not None else None) or profile.p_digits
     date = _job_date(job, opts)
     # ///LVARS follows the control groups on real controllers; other extra lines (////FRAME) precede them
@@ -182,7 +184,7 @@ def _ascii_violations(text: str) -> list[RuleViolation]:
     return out
 
 
-def write_job(job: Job, controller: str | ControllerProfile = "NX100", **options) -> str:
+def write_job(job: Job, controller: str | ControllerProfile = "NX100", **options: object) -> str:
     """Check ``job`` against the controller's rules and render it as INFORM text.
 
     Parameters
@@ -212,7 +214,9 @@ def write_job(job: Job, controller: str | ControllerProfile = "NX100", **options
     return text
 
 
-def write_program(job: Job, controller: str | ControllerProfile = "NX100", **options) -> dict[str, str]:
+def write_program(
+    job: Job, controller: str | ControllerProfile = "NX100", **options: object
+) -> dict[str, str]:
     """Render ``job``, split into parts called from a main job if it has more than ``max_points`` positions.
 
     Returns
@@ -223,6 +227,7 @@ def write_program(job: Job, controller: str | ControllerProfile = "NX100", **opt
     from .build import split_job
 
     profile, opts = resolve_options(controller, options)
+    assert opts.max_points is not None  # resolve_options takes the profile's when none is given
     jobs = split_job(job, opts.max_points, controller=profile)
     texts = {}
     for part in jobs[1:] + jobs[:1]:  # parts first, main job last
@@ -231,7 +236,7 @@ def write_program(job: Job, controller: str | ControllerProfile = "NX100", **opt
 
 
 def save_job(
-    job: Job, path: str | os.PathLike[str], controller: str | ControllerProfile = "NX100", **options
+    job: Job, path: str | os.PathLike[str], controller: str | ControllerProfile = "NX100", **options: object
 ) -> list[Path]:
     """Write ``job`` to ``path`` (a ``.JBI`` file or a folder) atomically, with its parts if it is split.
 

@@ -11,9 +11,10 @@ samples, a sensor out of range. The robot itself is modelled as exact (its own a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +22,9 @@ from numpy.typing import NDArray
 from .. import frames
 from ..capture.writers import TrackerFrames
 from .field import TrackerField
+
+if TYPE_CHECKING:
+    from ..cell import Cell
 
 __all__ = ["CalibrationTruth", "Faults", "simulate_calibration_run", "zero_mean_source"]
 
@@ -67,7 +71,7 @@ class CalibrationTruth:
     T_base_source: Array
     T_flange_sensor: Array
     field: TrackerField
-    hold_windows: list[tuple[float, float]] = field(default_factory=list)  #: per pose (start, end) s
+    hold_windows: list[tuple[float, float]] = dc_field(default_factory=list)  #: per pose (start, end) s
 
 
 def _job_sequence(job: Any, cell: Any, robot: Any) -> tuple[Array, list[tuple[str, float, int]]]:
@@ -130,7 +134,7 @@ def _sample_q(t: Array, kt: Array, kq: Array) -> Array:
 
 def simulate_calibration_run(
     job_path: str | Path,
-    cell: Any,
+    cell: Cell,
     *,
     T_base_source: Array,
     T_flange_sensor: Array,
