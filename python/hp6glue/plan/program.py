@@ -64,12 +64,13 @@ def _motions(tp: ToolPath) -> tuple[str, ...]:
 
 
 def _registration_check(reg: Registration) -> Check | None:
-    """How far the registration's uncertainty could tilt the nozzle axis (``skill.Registration``), against its
-    bound: an ill-conditioned registration fails here rather than passing silently (None: not assessed)."""
+    """How far the registration's uncertainty could tilt the nozzle axis (``skill.Registration.flag_margin``),
+    against its bound: an ill-conditioned registration fails here rather than passing silently (None: not
+    assessed)."""
     u = getattr(reg, "axis_uncertainty", math.nan)
     if not math.isfinite(u):
         return None
-    return margin_check("registration", math.degrees(reg.axis_tol - u), "deg", "program", reg.describe())
+    return margin_check("registration", math.degrees(reg.flag_margin), "deg", "program", reg.describe())
 
 
 def _waypoint_ik(p: _Plan) -> tuple[IkResult, Array]:

@@ -29,6 +29,14 @@ KIND_RETRACT = "retract"
 #: the source-sensor distance (optionally saturating), a cubic polynomial of it, and one that is not radial
 Z_MODELS = ("distance^2", "distance^2-3", "distance^2+direction")
 
+#: a registration is flagged when this many standard deviations of its uncertainty exceed the bound (one would
+#: pass a registration with a one-in-three chance of being beyond it)
+FLAG_SIGMAS = 2.0
+
+#: the bound (m) on the source position (issue 14: 2 mm) that :attr:`Registration.position_ill_conditioned`
+#: states against
+POSITION_TOL = 0.002
+
 
 def z_basis(model: str, p_sensor: Array, saturation: float = math.inf) -> Array:
     """The basis (N, Q) of a z-error model at source-frame sensor positions (N, 3) (m): the error is
@@ -141,7 +149,8 @@ class Registration:
         of the rotation about an axis in the glass plane (work x/y), combined in quadrature with the largest
         such difference between the z models. NaN when not assessed.
     weak_direction : ndarray (3,) or None
-        Unit rotation axis (work frame) the covariance is weakest about.
+        Unit rotation axis in the glass plane (work x/y) the covariance is weakest about (the one that tilts
+        the nozzle axis most).
     translation_uncertainty : float
         Standard deviation (m) of the source position: statistics, z-model spread and the unmodelled x/y
         distortion (``unmodelled_xy`` of :func:`register_demonstration`) in quadrature.
@@ -150,6 +159,9 @@ class Registration:
         a glass-plane axis relative to the chosen one, signed along the weak direction), ``shift_mm``.
     axis_tol : float
         The bound (rad): flagged when ``axis_uncertainty`` exceeds it.
+    z_structure : float
+        RMS (m) of the smooth structure over the glass that the z model left in the z residual (the residual
+        structure test of ``skill.uncertainty._residual_structure``); NaN when not assessed.
     """
 
     T_work_source: Array
@@ -168,12 +180,26 @@ class Registration:
     translation_uncertainty: float = math.nan
     z_models: tuple[dict[str, Any], ...] = ()
     axis_tol: float = math.radians(0.5)
+    z_structure: float = math.nan
 
     @property
     def flagged(self) -> bool:
-        """True when the registration's uncertainty (one standard deviation with the z models' spread) could
-        tilt the nozzle axis by more than ``axis_tol``."""
-        return bool(np.isfinite(self.axis_uncertainty) and self.axis_uncertainty > self.axis_tol)
+        """True when the registration's uncertainty could tilt the nozzle axis by more than ``axis_tol``:
+        :data:`FLAG_SIGMAS` standard deviations (with the z models' spread) beyond it."""
+        return bool(np.isfinite(self.axis_uncertainty) and self.flag_margin < 0)
+
+    @property
+    def flag_margin(self) -> float:
+        """``axis_tol`` less :data:`FLAG_SIGMAS` axis standard deviations (rad; negative: flagged)."""
+        return self.axis_tol - FLAG_SIGMAS * self.axis_uncertainty
+
+    @property
+    def position_ill_conditioned(self) -> bool:
+        """True when :data:`FLAG_SIGMAS` standard deviations of the source position exceed
+        :data:`POSITION_TOL` (stated in the summary; it moves the demonstration, not the robot, so the program's
+        check is the axis's)."""
+        u = self.translation_uncertainty
+        return bool(np.isfinite(u) and FLAG_SIGMAS * u > POSITION_TOL)
 
     def z_basis(self, p_sensor: Array) -> Array:
         """The z model's basis (N, Q) at source-frame sensor positions (N, 3)."""
@@ -211,11 +237,14 @@ class Registration:
             if self.weak_direction is None
             else np.asarray(self.weak_direction).tolist(),
             "translation_uncertainty_mm": fin(self.translation_uncertainty, 1e3),
+            "flag_sigmas": FLAG_SIGMAS,
+            "position_ill_conditioned": self.position_ill_conditioned,
             "covariance_rad_m": None if self.covariance is None else np.asarray(self.covariance).tolist(),
             "z_model": self.z_model,
             "z_coefficients": list(self.z_coefficients),
             "z_bias_saturation_m": fin(self.z_bias_saturation),
             "z_models": [dict(m) for m in self.z_models],
+            "z_structure_mm": fin(self.z_structure, 1e3),
             "residual_xy_rms_mm": fin(self.residual_xy_rms, 1e3),
             "residual_z_rms_mm": fin(self.residual_z_rms, 1e3),
             "inlier_fraction": fin(self.inlier_fraction),
@@ -231,7 +260,7 @@ class Registration:
         )
         return (
             f"{self.method} registration: the nozzle axis could be tilted by {math.degrees(self.axis_uncertainty):.2f}"
-            f" deg (1 sigma with the z models' spread, about "
+            f" deg (1 sigma with the z models' spread and the unseen z error, flagged beyond {FLAG_SIGMAS:g} sigma; about "
             f"{np.round(self.weak_direction, 2).tolist() if self.weak_direction is not None else '?'}"
             f" in the work frame; bound {math.degrees(self.axis_tol):.2f} deg), source position "
             f"+-{self.translation_uncertainty * 1e3:.1f} mm; z model {self.z_model}"

@@ -29,7 +29,13 @@ from ..errors import ValidationError
 from .aligner import PosePrior, _Aligner, _T_ws_of, _x_from_T, _xi
 from .model import Z_MODELS, Array, DensePath, Registration, z_basis
 from .paths import _lateral, _path_cloud
-from .uncertainty import _pose_covariance, _pose_prior, _with_uncertainty
+from .uncertainty import (
+    _pose_covariance,
+    _pose_prior,
+    _residual_structure,
+    _unseen_covariance,
+    _with_uncertainty,
+)
 
 
 def _moving_subsample(t: Array, p: Array, spacing: float, max_samples: int) -> NDArray[np.intp]:
@@ -259,11 +265,12 @@ def _fit_z_models(
 
 
 def _medoid_registration(
-    fits: Sequence[_ZFit], saturation: float, samples: int, axis_tol: float, unmodelled_xy: float
+    fits: Sequence[_ZFit], saturation: float, samples: int, axis_tol: float, unmodelled: tuple[float, float]
 ) -> Registration:
     """The z models' fits differ too little to choose among them (the hand's wander dominates the residual), so
     the pose is the medoid of theirs (robust to one shape that trades z for tilt), and how far the others tilt
-    it is part of its uncertainty."""
+    it is part of its uncertainty, with what no fit can see (:func:`_unseen_covariance`; ``unmodelled``: the
+    x/y and the constant z error's standard deviations, m)."""
     T_fits = [_T_ws_of(f.x) for f in fits]
     spread = [float(sum(np.linalg.norm(_xi(Ta, Tb)[:3]) for Tb in T_fits)) for Ta in T_fits]
     k = int(np.argmin(spread))
@@ -277,9 +284,11 @@ def _medoid_registration(
         samples=samples,
         axis_tol=axis_tol,
     )
-    cov = _pose_covariance(f.aligner, f.x)
+    fit, axes, extent = _residual_structure(f.aligner, f.x)
+    unseen = _unseen_covariance(f.aligner, f.x, fit, axes, unmodelled[0] / extent, unmodelled[1])
+    cov = _pose_covariance(f.aligner, f.x, unseen=unseen)
     return _with_uncertainty(reg, cov, [(g.name, T_g, g.rms) for g, T_g in zip(fits, T_fits, strict=True)],
-                             unmodelled_xy)  # fmt: skip
+                             unmodelled[0], float(np.sqrt(np.mean(fit**2))))  # fmt: skip
 
 
 def register_demonstration(
@@ -302,6 +311,7 @@ def register_demonstration(
     prior_covariance: Array | None = None,
     axis_tol: float = math.radians(0.5),
     unmodelled_xy: float = 0.003,
+    unmodelled_z: float = 0.030,
 ) -> Registration:
     """Estimate ``T_work_source`` from the tip trajectory alone (automatic registration), with its uncertainty
     (the model and its steps: this module's docstring). Raises ValidationError when the demonstration does not
@@ -341,7 +351,12 @@ def register_demonstration(
         Bound (rad) on the nozzle-axis tilt the uncertainty may cause (:attr:`Registration.flagged`).
     unmodelled_xy : float
         Standard deviation (m) of the tracker's x/y distortion over the glass, which no fit can tell from a
-        shifted source (issue 14's fields reach 5 mm); part of the translation uncertainty.
+        shifted source (issue 14's fields reach 5 mm); part of the translation uncertainty, and over the
+        samples' radius part of the yaw's.
+    unmodelled_z : float
+        Standard deviation (m) of the part of the tracker's z error that is constant over the glass, which is
+        exactly a shift of the source along its z (a model: half the paper's ~60 mm); part of the translation
+        uncertainty (it moves the demonstration, not the robot).
     """
     if tuple(bias_powers) not in ((), (2,)):
         raise ValueError(
@@ -355,7 +370,7 @@ def register_demonstration(
     prior = _pose_prior(prior_T_work_source, prior_covariance)
     models = tuple(z_models) if tuple(bias_powers) else ("none",)  # no bias model, as asked
     fits = _fit_z_models(S, common, x_bias, models, saturation, z_weight, prior)
-    reg = _medoid_registration(fits, saturation, len(S.idx), axis_tol, unmodelled_xy)
+    reg = _medoid_registration(fits, saturation, len(S.idx), axis_tol, (unmodelled_xy, unmodelled_z))
     return _score_registration(
         reg, S.p, paths, inlier_distance, max_residual_xy, min_coverage, check=True, p_sensor=S.ps
     )
