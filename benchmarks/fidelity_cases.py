@@ -19,8 +19,24 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 import field_cases as FC
 import sim_cases as C
-from hp6glue import plan
+from hp6glue import plan, skill
 from hp6glue.cell import load_cell
+
+
+def registration_statement(reg, rec) -> tuple[str, bool]:
+    """The registration's error against what it states, per part: tilt (glass-plane axes) and yaw against 3
+    stated standard deviations, the source position against 3 of its; within the issue's 2 mm / 0.5 deg, or
+    flagged (axis) / stated ill-conditioned (position) with the error covered. Returns (cell text, ok)."""
+    xi = skill._xi(reg.T_work_source, np.linalg.inv(rec.T_source_work))
+    tilt, yaw, pos = np.degrees(np.linalg.norm(xi[:2])), np.degrees(abs(xi[2])), np.linalg.norm(xi[3:]) * 1e3
+    n = reg.T_work_source[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    s_tilt, s_yaw = np.degrees(reg.axis_uncertainty), np.degrees(np.sqrt(n @ reg.covariance[:3, :3] @ n))
+    s_pos = reg.translation_uncertainty * 1e3
+    rot_ok = np.hypot(tilt, yaw) <= 0.5 or (reg.flagged and tilt <= 3 * s_tilt and yaw <= 3 * s_yaw)
+    pos_ok = pos <= 2.0 or (reg.position_ill_conditioned and pos <= 3 * s_pos)
+    text = (f"{tilt:.2f} / {s_tilt:.2f}, {yaw:.2f} / {s_yaw:.2f}, {pos:.1f} / {s_pos:.1f}; "
+            f"{'flagged' if reg.flagged else 'not flagged'}; {reg.z_structure * 1e3:.1f}")  # fmt: skip
+    return text, bool(rot_ok and pos_ok)
 
 
 def field_table(cell, robot, beads, which: str) -> None:
@@ -32,12 +48,12 @@ def field_table(cell, robot, beads, which: str) -> None:
         print("tracker: field (static, position-dependent; tests/python/field_cases.py)\n")
         cases = [(n, r, f.describe()) for n, r, f in FC.field_cases()]
     print(
-        "| case | field | other checks pass | registration mm / deg "
-        "(stated 1 sigma: axis deg, position mm; flagged) | axis RMS / max deg | orientation RMS / max deg "
+        "| case | field | other checks pass | registration error / stated 1 sigma: tilt deg, yaw deg, position mm; "
+        "flagged; z structure mm | within or covered | axis RMS / max deg | orientation RMS / max deg "
         "| speed RMS all / interior % | tracker alone RMS deg | true registration: orientation RMS, pipeline's "
         "share deg |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     F, added = [], []
     for name, rec, text in cases:
         tp, prog, f = FC.run_field_case(rec, cell, robot, beads)
@@ -46,12 +62,12 @@ def field_table(cell, robot, beads, which: str) -> None:
         share = float(np.sqrt(max(ft.orientation_rms_deg**2 - floor**2, 0.0)))
         reg = tp.registration
         others = not [c for c in prog.failures if c.name != "registration"]  # collisions not run here
-        F.append((name, f, reg, FC.registration_within_statement(tp, f)))
+        stated, ok = registration_statement(reg, rec)
+        F.append((name, f, reg, ok))
         added.append(share)
         print(
-            f"| {name} | {text} | {'yes' if others else 'NO'} | {f.registration_mm:.2f} / {f.registration_deg:.2f} "
-            f"({np.degrees(reg.axis_uncertainty):.2f}, {reg.translation_uncertainty * 1e3:.1f}; "
-            f"{'flagged' if reg.flagged else 'not flagged'}) | {f.axis_rms_deg:.2f} / {f.axis_max_deg:.2f} | "
+            f"| {name} | {text} | {'yes' if others else 'NO'} | {stated} | {'yes' if ok else 'NO'} | "
+            f"{f.axis_rms_deg:.2f} / {f.axis_max_deg:.2f} | "
             f"{f.orientation_rms_deg:.2f} / {f.orientation_max_deg:.2f} | {f.speed_rms_pct:.1f} / "
             f"{f.speed_rms_interior_pct:.1f} | {floor:.2f} | {ft.orientation_rms_deg:.2f}, {share:.2f} |",
             flush=True,
@@ -66,8 +82,10 @@ def field_table(cell, robot, beads, which: str) -> None:
         f"max {max(f.axis_max_deg for f in R):.2f} deg; orientation RMS {rms('orientation_rms_deg'):.2f} (per case "
         f"max {max(f.orientation_rms_deg for f in R):.2f}) deg; speed RMS all {rms('speed_rms_pct'):.2f} % (per "
         f"case max {max(f.speed_rms_pct for f in R):.2f}), interior {rms('speed_rms_interior_pct'):.2f} %; "
-        f"registration within 2 mm / 0.5 deg or flagged/covered by its statement: "
-        f"{sum(ok for *_, ok in F)}/{len(F)}, flagged {sum(r.flagged for _, _, r, _ in F)}/{len(F)}; the "
+        f"registration within 2 mm / 0.5 deg, or flagged with its error covered (3 sigma): "
+        f"{sum(ok for *_, ok in F)}/{len(F)}, flagged {sum(r.flagged for _, _, r, _ in F)}/{len(F)}; "
+        f"nozzle axis of the unflagged: RMS worst "
+        f"{max([f.axis_rms_deg for _, f, r, _ in F if not r.flagged], default=float('nan')):.2f} deg; the "
         f"pipeline's share (true registration) RMS {np.sqrt(np.mean(np.square(added))):.2f}, max {max(added):.2f} deg"
     )
 
