@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hp6glue import skill
 from hp6glue import sim as worlds_sim
+from hp6glue import skill
 from hp6glue.skill.model import POSITION_TOL
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -349,14 +349,10 @@ def register_demonstration(
         (work-frame rotation vector rad, translation m) of that covariance; the fit refines within it.
     axis_tol : float
         Bound (rad) on the nozzle-axis tilt the uncertainty may cause (:attr:`Registration.flagged`).
-    unmodelled_xy : float
-        Standard deviation (m) of the tracker's x/y distortion over the glass, which no fit can tell from a
-        shifted source (issue 14's fields reach 5 mm); part of the translation uncertainty, and over the
-        samples' radius part of the yaw's.
-    unmodelled_z : float
-        Standard deviation (m) of the part of the tracker's z error that is constant over the glass, which is
-        exactly a shift of the source along its z (a model: half the paper's ~60 mm); part of the translation
-        uncertainty (it moves the demonstration, not the robot).
+    unmodelled_xy, unmodelled_z : float
+        Standard deviations (m, models): of the tracker's x/y distortion over the glass, which no fit can tell
+        from a shifted source (issue 14's fields reach 5 mm; over the samples' radius, a yaw); of the part of its
+        z error constant over the glass, exactly a shift of the source along its z (half the paper's ~60 mm).
     """
     if tuple(bias_powers) not in ((), (2,)):
         raise ValueError(
