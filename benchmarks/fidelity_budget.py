@@ -1,8 +1,10 @@
 """What the pipeline itself adds to the tracker's orientation error, stage by stage, on the shared simulated worlds.
 
-Run: .venv/bin/python benchmarks/fidelity_budget.py [N_WORLDS] [--no-offset]
+Run: .venv/bin/python benchmarks/fidelity_budget.py [N_WORLDS] [--no-offset] [--true-positions]
 (the example under world 100's field, then hp6glue.sim.worlds 0..N-1, default 20; ``--no-offset`` switches the
-path-offset estimate off, to see what it does). Every case runs with the *true* registration and the true
+path-offset estimate off, to see what it does; ``--true-positions`` replaces the tracker's positions by the
+true sensor positions, orientations still measured: what is left of the association's share is the method's
+own, the hand's sideways wander against the CAD path, not the tracker's position error). Every case runs with the *true* registration and the true
 ``T_marker_tip``, so what is left is the tracker's reading (the floor) and what each stage of the pipeline adds.
 Each column is the full rotation RMS (deg) over the bead samples against the simulator's truth, each stage
 matched to the true samples the way ``plan.score_fidelity`` matches the program (nearest point of the target's
@@ -112,6 +114,15 @@ def budget(rec, cell, robot, beads) -> dict[str, np.ndarray]:
     return out
 
 
+def true_positions(rec):
+    """The recording with the true sensor positions where the tracker reported one (orientation as measured)."""
+    rep = rec.reported
+    pos = rep.position.copy()
+    p_true = rec.marker_position[0][rep.frame]
+    pos[0] = np.where(np.isfinite(pos[0]), p_true, np.nan)
+    return dataclasses.replace(rec, reported=dataclasses.replace(rep, position=pos))
+
+
 def rms_deg(x: np.ndarray) -> float:
     return float(np.degrees(np.sqrt(np.mean(np.square(x))))) if len(x) else float("nan")
 
@@ -131,12 +142,15 @@ def main() -> None:
         )
     robot = plan.robot_for_cell(cell)
     beads = C.example_beads()
-    print(f"true registration; path offset estimate {'on' if cell.process.estimate_path_offset else 'off'}\n")
+    print(f"true registration; path offset estimate {'on' if cell.process.estimate_path_offset else 'off'}; "
+          f"positions {'true' if '--true-positions' in sys.argv else 'measured'}\n")  # fmt: skip
     print("| case | raw | smooth | assoc | waypoints | program | added: smooth, assoc, waypoints, program "
           "| assoc added: corners / straights (share of samples in corners) | pipeline's share |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|")
     rows = []
     for name, rec, _text in FC.world_cases(n):
+        if "--true-positions" in sys.argv:
+            rec = true_positions(rec)
         o = budget(rec, cell, robot, beads)
         r = {k: rms_deg(o[k]) for k in STAGES[:-1]}
         r["program"] = float(np.degrees(o["program_rms"]))

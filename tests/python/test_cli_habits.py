@@ -64,7 +64,10 @@ def known_invocation(words: str, f: dict, tag: str) -> list[str] | None:
     table = {
         "demo": ["--out", str(out / "demo")],
         "run": ["--recording", str(d / "input/demonstration.bin"), "--cell", str(f["cell"]),
-                "--calibration", str(d / "input/calibration.json"), "--out", str(out / "run")],
+                "--calibration", str(d / "input/calibration.json"), "--out", str(out / "run"),
+                # the demo's field calibration, as the demo runs: without it the registration is 0.69 deg off
+                # and flagged (issue 14), and no job is written
+                "--field-calibration", str(d / "input/tracker-cal.json")],
         "validate": [str(d / "GLUE01.JBI")],
         "view": ["--out", str(out / "view.html")],
         "inspect": [str(d / "input/demonstration.bin")],
@@ -233,7 +236,8 @@ def _cell_with_units(inputs: dict, units: str) -> Path:
 def test_cm_recording_with_a_cell_that_says_cm_runs_to_a_job(capsys, inputs, cm_recording):
     cal = str(inputs["demo"] / "input/calibration.json")
     out = inputs["tmp"] / "cm-run"
-    args = ["run", "--recording", str(cm_recording), "--calibration", cal, "--out", str(out), "--json"]
+    args = ["run", "--recording", str(cm_recording), "--calibration", cal, "--out", str(out), "--json",
+            "--field-calibration", str(inputs["demo"] / "input/tracker-cal.json")]  # see known_invocation
     code = main([*args, "--cell", str(_cell_with_units(inputs, "cm"))])
     captured = capsys.readouterr()
     assert code == EXIT_OK, captured.err
