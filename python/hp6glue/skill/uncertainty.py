@@ -120,7 +120,28 @@ def _residual_structure(al: _Aligner, x: Array) -> tuple[Array, Array, float]:
         dev = r - A @ beta
         mad = 1.4826 * float(np.median(np.abs(dev[keep] - np.median(dev[keep])))) + 1e-5
         keep = np.abs(dev) < 3 * mad
-    return fit, np.column_stack([E[:, :2], c0]), float(np.hypot(*ext))
+    return (
+        fit * _field_share(A[keep], dev[keep], fit[keep]),
+        np.column_stack([E[:, :2], c0]),
+        float(np.hypot(*ext)),
+    )
+
+
+def _field_share(A: Array, dev: Array, fit: Array, blocks: int = 20, draws: int = 32) -> float:
+    """The share (0-1, of the amplitude) of the fitted structure ``fit`` that is more than the hand's height
+    wander and the tracker's slow drift would fit by chance: a wild block bootstrap (the residual ``dev`` (N,)
+    in time order, each of ``blocks`` contiguous stretches multiplied by a random sign, which keeps the noise's
+    correlation along the path and breaks a field's structure over the glass), fitted with the same basis ``A``
+    (N, 3 + K); the mean energy of those fits is taken off the fit's."""
+    rng = np.random.default_rng(0)  # deterministic: the same demonstration states the same uncertainty
+    edges = np.linspace(0, len(dev), blocks + 1).astype(int)
+    block = np.searchsorted(edges, np.arange(len(dev)), side="right") - 1
+    chance = 0.0
+    for _ in range(draws):
+        b = np.linalg.lstsq(A, dev * rng.choice([-1.0, 1.0], blocks)[block], rcond=None)[0]
+        chance += float(np.sum((A[:, 3:] @ b[3:]) ** 2)) / draws
+    seen = float(np.sum(fit**2))
+    return math.sqrt(max(seen - chance, 0.0) / seen) if seen > 0 else 0.0
 
 
 def _information(al: _Aligner, x: Array) -> tuple[Array, Array]:
