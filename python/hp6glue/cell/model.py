@@ -368,7 +368,7 @@ class ProcessConfig:
         residual and remove it before the samples are placed along the path (``hp6glue.skill.
         estimate_path_offset``): in tight corners a shift along the path would read as spin.
     registration_axis_tol : float
-        Largest tilt (rad, at 2 standard deviations: ``skill.model.FLAG_SIGMAS``) the automatic registration's
+        Largest tilt (rad, at 1 standard deviation: ``skill.model.FLAG_SIGMAS``) the automatic registration's
         uncertainty may give the nozzle axis; beyond it the program's ``registration`` check fails
         (``hp6glue.skill.Registration.flagged``).
     """

@@ -29,9 +29,11 @@ KIND_RETRACT = "retract"
 #: the source-sensor distance (optionally saturating), a cubic polynomial of it, and one that is not radial
 Z_MODELS = ("distance^2", "distance^2-3", "distance^2+direction")
 
-#: a registration is flagged when this many standard deviations of its uncertainty exceed the bound (one would
-#: pass a registration with a one-in-three chance of being beyond it)
-FLAG_SIGMAS = 2.0
+#: a registration is flagged when this many standard deviations of its uncertainty exceed the bound. Two were
+#: tried (worlds 0 and 11 of the shared simulator, 0.61 and 0.53 deg off with 0.36 and 0.45 stated, are then
+#: flagged), but they flag the default simulator's automatic registrations too (0.10 deg off, 0.38 stated): no
+#: threshold on the stated figure tells those apart (docs/sim.md)
+FLAG_SIGMAS = 1.0
 
 #: the bound (m) on the source position (issue 14: 2 mm) that :attr:`Registration.position_ill_conditioned`
 #: states against
