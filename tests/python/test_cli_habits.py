@@ -236,8 +236,9 @@ def _cell_with_units(inputs: dict, units: str) -> Path:
 def test_cm_recording_with_a_cell_that_says_cm_runs_to_a_job(capsys, inputs, cm_recording):
     cal = str(inputs["demo"] / "input/calibration.json")
     out = inputs["tmp"] / "cm-run"
+    # the demo's field calibration, as the demo runs (see known_invocation)
     args = ["run", "--recording", str(cm_recording), "--calibration", cal, "--out", str(out), "--json",
-            "--field-calibration", str(inputs["demo"] / "input/tracker-cal.json")]  # see known_invocation
+            "--field-calibration", str(inputs["demo"] / "input/tracker-cal.json")]  # fmt: skip
     code = main([*args, "--cell", str(_cell_with_units(inputs, "cm"))])
     captured = capsys.readouterr()
     assert code == EXIT_OK, captured.err
