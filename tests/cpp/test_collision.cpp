@@ -33,10 +33,22 @@ TriangleMesh box_mesh(const Eigen::Vector3d& size) {
   return make_mesh(v, t, "box");
 }
 
+// One folder per test process (ctest runs each test in its own), removed when the process exits.
+const std::filesystem::path& temp_dir() {
+  static const struct Dir {
+    std::filesystem::path path =
+        std::filesystem::temp_directory_path() / ("hp6glue_test_collision_" + std::to_string(::getpid()));
+    Dir() { std::filesystem::create_directories(path); }
+    ~Dir() {
+      std::error_code ignored;
+      std::filesystem::remove_all(path, ignored);
+    }
+  } dir;
+  return dir.path;
+}
+
 std::filesystem::path temp_file(const std::string& name, const std::string& text) {
-  auto dir = std::filesystem::temp_directory_path() / ("hp6glue_test_collision_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  auto p = dir / name;
+  auto p = temp_dir() / name;
   std::ofstream(p, std::ios::binary) << text;
   return p;
 }
