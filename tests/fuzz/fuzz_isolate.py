@@ -170,6 +170,8 @@ class Worker:
     def _start(self) -> None:
         req_r, req_w = os.pipe()
         res_r, res_w = os.pipe()
+        # the child's folder is made and removed by the parent, so a child that is killed leaves none
+        self._root = Path(tempfile.mkdtemp(prefix="fuzz-worker-"))
         pid = os.fork()
         if pid == 0:  # pragma: no cover - the child
             os.close(req_w)
@@ -185,10 +187,9 @@ class Worker:
             resource.setrlimit(resource.RLIMIT_AS, (self.memory_limit, self.memory_limit))
             resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
             signal.signal(signal.SIGPROF, signal.SIG_DFL)  # the alarm ends the process
-            root = Path(tempfile.mkdtemp(prefix="fuzz-worker-"))
             while (req := _recv(r)) is not None:
                 name, data = req
-                workdir = root / "in"
+                workdir = self._root / "in"
                 workdir.mkdir()
                 t0, c0 = time.perf_counter(), sum(os.times()[:4])
                 signal.setitimer(signal.ITIMER_PROF, self.cpu_limit)
@@ -197,7 +198,6 @@ class Worker:
                 seconds, cpu = time.perf_counter() - t0, sum(os.times()[:4]) - c0
                 shutil.rmtree(workdir, ignore_errors=True)
                 _send(w, (msg, seconds, cpu))
-            shutil.rmtree(root, ignore_errors=True)
         finally:
             os._exit(0)
 
@@ -207,6 +207,7 @@ class Worker:
         else:
             os.close(self._w)  # end of requests: the child exits
         _, status, usage = os.wait4(self.pid, 0)
+        shutil.rmtree(self._root, ignore_errors=True)
         for fd in (self._r,) if kill is False else (self._r, self._w):
             os.close(fd)
         self.pid = 0
