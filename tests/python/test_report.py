@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import io
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -268,6 +269,7 @@ class Chromium:
             ],
             stdout=self.log,
             stderr=subprocess.STDOUT,
+            env={**os.environ, "TMPDIR": str(workdir)},  # its own scratch folders there, not in /tmp
         )
         port_file = profile / "DevToolsActivePort"
         deadline = time.monotonic() + 30
